@@ -1,0 +1,165 @@
+"""The `prudent` command line: list, config, train, reproduce, plot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from prudent.errors import PrudentError
+
+console = Console()
+
+
+def _cmd_list(args: argparse.Namespace) -> None:
+    from prudent import envs
+    from prudent.agents import ALGORITHMS
+    from prudent.experiments import experiment_ids, experiment_spec
+
+    what = args.what or "all"
+    if what in ("all", "algorithms"):
+        table = Table("algorithm", "description", title="algorithms")
+        for spec in ALGORITHMS.values():
+            table.add_row(spec.id, spec.description)
+        console.print(table)
+    if what in ("all", "envs"):
+        table = Table("env id", "cost limit", "cost discount", "description", title="environments")
+        for env_id in envs.env_ids():
+            s = envs.spec(env_id)
+            table.add_row(env_id, f"{s.cost_limit:g}", f"{s.cost_discount:g}", s.description)
+        console.print(table)
+    if what in ("all", "experiments"):
+        table = Table("experiment", "description", title="experiments (prudent reproduce NAME)")
+        for name in experiment_ids():
+            table.add_row(name, experiment_spec(name).description)
+        console.print(table)
+
+
+def _cmd_config(args: argparse.Namespace) -> None:
+    from prudent.agents import algo_spec
+    from prudent.config import describe
+    from prudent.train.loop import TrainConfig
+
+    spec = algo_spec(args.algo)
+    table = Table("key", "default", "doc", title=f"config of {spec.id} (set with --set key=value)")
+    for key, default, doc in describe(TrainConfig):
+        if key not in ("algo", "env"):
+            table.add_row(key, default, doc)
+    for key, default, doc in describe(spec.config_cls, prefix="agent."):
+        table.add_row(key, default, doc)
+    console.print(table)
+
+
+def _cmd_train(args: argparse.Namespace) -> None:
+    from prudent.config import ConfigError, merge, to_dict
+    from prudent.train.loop import TrainConfig, load_run_config, resolve_config, train
+
+    if args.resume:
+        if args.algo or args.env or args.config or args.set:
+            raise ConfigError("--resume takes the run's own config.yaml; give only --episodes with it")
+        run_dir = Path(args.resume)
+        cfg, agent_cfg = load_run_config(run_dir)
+        if args.episodes is not None:
+            from prudent.config import from_dict
+
+            cfg = from_dict(TrainConfig, merge(to_dict(cfg), {"episodes": args.episodes}))
+        summary = train(run_dir, cfg, agent_cfg, resume=True, progress=not args.no_progress)
+    else:
+        if not (args.algo and args.env):
+            raise ConfigError("train needs ALGO and ENV (see `prudent list`), or --resume DIR")
+        overrides = list(args.set)
+        if args.seed is not None:
+            overrides.append(f"seed={args.seed}")
+        if args.episodes is not None:
+            overrides.append(f"episodes={args.episodes}")
+        cfg, agent_cfg = resolve_config(args.algo, args.env, args.config, overrides)
+        stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+        run_dir = Path(args.out) if args.out else Path("runs") / f"{cfg.algo}-{cfg.env}-s{cfg.seed}-{stamp}"
+        summary = train(run_dir, cfg, agent_cfg, progress=not args.no_progress)
+    print(json.dumps(summary, indent=2))
+    console.print(f"run directory: {run_dir}")
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> None:
+    from prudent.experiments import experiment_spec
+
+    spec = experiment_spec(args.name)
+    parser = argparse.ArgumentParser(prog=f"prudent reproduce {spec.id}", description=spec.description)
+    spec.add_arguments(parser)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    options = parser.parse_args(args.rest)
+    options.progress = not options.no_progress
+    spec.run(options)
+    out = Path(options.out)
+    console.print(f"table:  {out / 'table.md'}")
+    console.print(f"figure: {out / 'curves.png'}")
+    console.print(f"data:   {out / 'summary.json'}")
+    if (out / "table.md").is_file():
+        print((out / "table.md").read_text())
+
+
+def _cmd_plot(args: argparse.Namespace) -> None:
+    from prudent.plots import plot_dirs
+
+    metrics = [m.strip() for m in args.metrics.split(",") if m.strip()]
+    path = plot_dirs([Path(d) for d in args.dirs], metrics, Path(args.out))
+    console.print(f"figure: {path}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="prudent", description="Model-based safe reinforcement learning.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("list", help="list algorithms, environments and experiments")
+    p.add_argument("what", nargs="?", choices=["algorithms", "envs", "experiments"])
+    p.set_defaults(func=_cmd_list)
+
+    p = sub.add_parser("config", help="show an algorithm's config keys, defaults and docs")
+    p.add_argument("algo")
+    p.set_defaults(func=_cmd_config)
+
+    p = sub.add_parser("train", help="train ALGO on ENV into a run directory")
+    p.add_argument("algo", nargs="?")
+    p.add_argument("env", nargs="?")
+    p.add_argument("--out", help="run directory (default runs/ALGO-ENV-sSEED-TIME)")
+    p.add_argument("--config", help="YAML file of overrides (keys as in config.yaml)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--episodes", type=int)
+    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("reproduce", help="run a named reproduction (prudent reproduce NAME --help)")
+    p.add_argument("name")
+    p.add_argument("rest", nargs=argparse.REMAINDER)
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("plot", help="plot curves of run or experiment directories into a PNG")
+    p.add_argument("dirs", nargs="+")
+    p.add_argument("--out", default="curves.png")
+    p.add_argument("--metrics", default="return,cost,cum_violations", help="comma-separated metrics")
+    p.set_defaults(func=_cmd_plot)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except PrudentError as err:
+        console.print(f"[red]error:[/red] {err}", highlight=False)
+        return 2
+    except KeyboardInterrupt:
+        console.print("interrupted; the run directory keeps everything logged so far (resume with --resume)")
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

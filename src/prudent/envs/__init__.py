@@ -1,0 +1,16 @@
+"""Environments: `make(env_id)` returns a `gymnasium.Env` whose step info carries `cost`."""
+
+from prudent.envs.gridworld import GridworldEnv
+from prudent.envs.registry import EnvSpec, env_ids, make, register, spec
+
+register(
+    EnvSpec(
+        id="Gridworld8x8-v0",
+        entry_point=GridworldEnv,
+        cost_limit=1.0,  # 0.1 on the normalised scale (1 - gamma) J_c, with gamma = 0.9
+        cost_discount=0.9,
+        description="random 8x8 slippery gridworld CMDP of the CAP paper (Sec. 5.1); instance_seed picks one",
+    )
+)
+
+__all__ = ["EnvSpec", "env_ids", "make", "register", "spec"]

@@ -1,0 +1,77 @@
+"""The environment registry: ids, their constructors and their safety constants.
+
+Every registered id builds a standard `gymnasium.Env` whose step info carries `cost` (a float >= 0)
+and declares `cost_limit` and `cost_discount`: an episode's cost is J_c = sum_t cost_discount**t c_t
+and the episode is a violation iff J_c > cost_limit. Both are set as attributes of
+`env.unwrapped`, from the spec unless the environment computes its own (the gridworld's limit
+follows its discount).
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+
+from prudent.errors import ConfigError, UnknownIdError, choices_message
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """A registered environment id."""
+
+    id: str
+    entry_point: Callable[..., gym.Env]
+    cost_limit: float
+    cost_discount: float
+    description: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+_REGISTRY: dict[str, EnvSpec] = {}
+
+
+def register(spec: EnvSpec) -> None:
+    """Add an id; registering an id twice is an error."""
+    if spec.id in _REGISTRY:
+        raise ValueError(f"environment id '{spec.id}' is already registered")
+    _REGISTRY[spec.id] = spec
+
+
+def env_ids() -> list[str]:
+    """All registered ids, sorted."""
+    return sorted(_REGISTRY)
+
+
+def spec(env_id: str) -> EnvSpec:
+    """The spec of `env_id`; an unknown id raises `UnknownIdError` naming the valid ones."""
+    if env_id not in _REGISTRY:
+        raise UnknownIdError(choices_message("environment id", env_id, _REGISTRY))
+    return _REGISTRY[env_id]
+
+
+def _check_kwargs(env_spec: EnvSpec, kwargs: dict[str, Any]) -> None:
+    params = inspect.signature(env_spec.entry_point).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return  # the constructor validates its own keyword arguments
+    for key in kwargs:
+        if key not in params:
+            raise ConfigError(f"environment '{env_spec.id}': " + choices_message("keyword argument", key, params))
+
+
+def make(env_id: str, **kwargs: Any) -> gym.Env:
+    """Build the environment `env_id` with keyword arguments over the spec's defaults."""
+    env_spec = spec(env_id)
+    merged = {**env_spec.kwargs, **kwargs}
+    _check_kwargs(env_spec, merged)
+    env = env_spec.entry_point(**merged)
+    base = env.unwrapped
+    if not hasattr(base, "cost_limit"):
+        base.cost_limit = env_spec.cost_limit
+    if not hasattr(base, "cost_discount"):
+        base.cost_discount = env_spec.cost_discount
+    base.env_id = env_id
+    return env

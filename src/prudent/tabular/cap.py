@@ -1,0 +1,167 @@
+"""Tabular CAP (the CAP paper's Algorithm 1 with the LP of Eq. 5) and its fixed-kappa ablations.
+
+One run on one CMDP:
+
+1. Collect `initial_samples` transitions with the uniform random policy (Algorithm 1, line 2).
+2. Choose the initial kappa by exponential search (below); fixed-kappa runs use their kappa.
+3. For each of `iterations` iterations: fit the count model on all data; solve the conservative LP
+   (Eq. 5) with u = kappa / sqrt(n(s,a)); collect `samples` transitions with its policy, as episodes
+   of `episode_length` steps from mu0; estimate J_c of that policy from those episodes (normalised
+   discounted cost, `prudent.tabular.mdp.discounted_mean`); update kappa <- max(0, kappa + alpha (J_c - C)).
+
+Exponential search for the initial kappa (the paper defers it to an appendix that is not public;
+this is Prudent's definition): on the model of the initial random data, find the largest kappa on
+the grid `search_start * 2**j` (|j| <= `search_steps`) for which Eq. (5) is feasible, i.e. some
+policy's conservative cost sum rho (c + kappa/sqrt(n)) is at most C; the search doubles from
+`search_start` while feasible, or halves while infeasible. The initial kappa is that value times
+`search_scale`. The most conservative penalty the data admits makes the first policy as cautious as
+the model allows; the PI rule then lowers kappa while the measured cost stays under C.
+
+Letters: S states, A actions, K iterations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from prudent.config import param
+from prudent.errors import ConfigError
+from prudent.safety.controllers import KappaController
+from prudent.safety.penalties import bound_cost_term, corollary_penalty, count_penalty, theorem_penalty
+from prudent.tabular.evaluation import evaluate
+from prudent.tabular.lp import LPSolution, minimum_cost, solve_cmdp_lp
+from prudent.tabular.mdp import TabularCMDP, discounted_mean, sample_episodes
+from prudent.tabular.model import CountModel, KnownParts
+
+VIOLATION_TOL = 1e-6  # a policy violates iff its true cost exceeds C + this (LP solutions sit on C)
+
+
+@dataclass
+class TabularCAPConfig:
+    """Tabular CAP and its ablations."""
+
+    iterations: int = param(30, "K, number of model-fit / LP-solve / data-collection iterations")
+    samples: int = param(500, "transitions collected with each iteration's policy")
+    episode_length: int = param(50, "steps per collected episode (samples must be a multiple)")
+    initial_samples: int = param(500, "transitions of the uniform random policy before the first solve")
+    penalty: Literal["count", "theorem", "corollary"] = param(
+        "count", "u(s,a): kappa/sqrt(n) (Sec. 4.2), Theorem 4.3, or Corollary 4.4 (bounds ignore kappa)"
+    )
+    adaptive: bool = param(True, "adapt kappa by the PI rule (CAP); False keeps `kappa` fixed")
+    kappa: float = param(0.0, "kappa of a fixed-kappa run, or the initial kappa when kappa_search is off")
+    kappa_search: bool = param(True, "choose the initial kappa by exponential search (adaptive runs)")
+    kappa_lr: float = param(0.15, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))")
+    search_start: float = param(1.0, "first kappa the exponential search tries")
+    search_steps: int = param(20, "most doublings or halvings the exponential search makes")
+    search_scale: float = param(2.0, "initial kappa = this times the largest feasible kappa found")
+    delta: float = param(0.1, "delta of the Theorem 4.3 / Corollary 4.4 bounds")
+    learn_reward_cost: bool = param(False, "estimate r and c from data instead of using the known functions")
+
+    def __post_init__(self) -> None:
+        for name in ("iterations", "samples", "episode_length"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        for name in ("samples", "initial_samples"):
+            if getattr(self, name) % self.episode_length:
+                raise ConfigError(
+                    f"{name} ({getattr(self, name)}) must be a multiple of episode_length ({self.episode_length})"
+                )
+        if self.kappa < 0 or self.kappa_lr < 0 or self.search_start <= 0 or self.search_scale < 0:
+            raise ConfigError("kappa, kappa_lr and search_scale must be >= 0 and search_start > 0")
+
+
+def conservative_penalty(cfg: TabularCAPConfig, visits: np.ndarray, kappa: float, gamma: float) -> np.ndarray:
+    """(S, A) term added to the cost in Eq. (5)'s constraint for the configured penalty."""
+    S, A = visits.shape
+    if cfg.penalty == "count":
+        return count_penalty(visits, kappa)
+    if cfg.penalty == "theorem":
+        return bound_cost_term(theorem_penalty(visits, S, A, cfg.delta), gamma)
+    return bound_cost_term(corollary_penalty(visits, S, A, cfg.delta, cfg.iterations), gamma)
+
+
+def plan(model: CountModel, known: KnownParts, cfg: TabularCAPConfig, kappa: float, threshold: float) -> LPSolution:
+    """Solve Eq. (5) on the empirical model built from `model` and `known`."""
+    m = model.as_cmdp(known)
+    u = conservative_penalty(cfg, model.visits, kappa, m.gamma)
+    return solve_cmdp_lp(m.transitions, m.reward, m.cost, m.initial, m.gamma, threshold, u)
+
+
+def search_initial_kappa(model: CountModel, known: KnownParts, cfg: TabularCAPConfig, threshold: float) -> float:
+    """Largest kappa on the grid search_start * 2**j for which Eq. (5) is feasible, times search_scale."""
+    m = model.as_cmdp(known)
+    scaled = count_penalty(model.visits, 1.0)
+
+    def feasible(kappa: float) -> bool:
+        lowest = minimum_cost(m.transitions, m.cost + kappa * scaled, m.initial, m.gamma)
+        return lowest.value <= threshold
+
+    kappa = cfg.search_start
+    if feasible(kappa):
+        for _ in range(cfg.search_steps):
+            if not feasible(2.0 * kappa):
+                break
+            kappa *= 2.0
+    else:
+        for _ in range(cfg.search_steps):
+            kappa /= 2.0
+            if feasible(kappa):
+                break
+        else:
+            kappa = 0.0
+    return kappa * cfg.search_scale
+
+
+@dataclass(frozen=True)
+class CAPHistory:
+    """Per-iteration record of one run, arrays of shape (K,).
+
+    `ret` and `cost` are the TRUE normalised return and cost of each iteration's policy (exact
+    evaluation under the real dynamics); `estimated_cost` is the Monte-Carlo J_c the PI rule saw;
+    `kappa` is the value each policy was solved with.
+    """
+
+    ret: np.ndarray
+    cost: np.ndarray
+    violation: np.ndarray
+    kappa: np.ndarray
+    estimated_cost: np.ndarray
+    lp_feasible: np.ndarray
+    lp_seconds: np.ndarray
+
+
+def run_tabular_cap(
+    true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, rng: np.random.Generator
+) -> CAPHistory:
+    """Run tabular CAP (or a fixed-kappa ablation) on `true`; see the module docstring."""
+    S, A = true.n_states, true.n_actions
+    known = KnownParts.of(true, cfg.learn_reward_cost)
+    model = CountModel(S, A)
+    uniform = np.full((S, A), 1.0 / A)
+    if cfg.initial_samples:
+        model.add(sample_episodes(true, uniform, cfg.initial_samples // cfg.episode_length, cfg.episode_length, rng))
+    kappa = cfg.kappa
+    if cfg.adaptive and cfg.kappa_search and cfg.penalty == "count":
+        kappa = search_initial_kappa(model, known, cfg, threshold)
+    controller = KappaController(kappa, cfg.kappa_lr, threshold, adaptive=cfg.adaptive)
+    K = cfg.iterations
+    rec = {k: np.zeros(K) for k in ("ret", "cost", "kappa", "estimated_cost", "lp_seconds")}
+    rec["lp_feasible"] = np.zeros(K, dtype=bool)
+    for k in range(K):
+        solution = plan(model, known, cfg, controller.kappa, threshold)
+        truth = evaluate(true, solution.policy)
+        rec["ret"][k], rec["cost"][k], rec["kappa"][k] = truth.ret, truth.cost, controller.kappa
+        rec["lp_feasible"][k], rec["lp_seconds"][k] = solution.feasible, solution.solve_s
+        batch = sample_episodes(true, solution.policy, cfg.samples // cfg.episode_length, cfg.episode_length, rng)
+        model.add(batch)
+        rec["estimated_cost"][k] = discounted_mean(batch.costs, true.gamma)
+        controller.update(rec["estimated_cost"][k])
+    return CAPHistory(violation=rec["cost"] > threshold + VIOLATION_TOL, **rec)
+
+
+def solve_oracle(true: TabularCMDP, threshold: float) -> LPSolution:
+    """The LP of Eq. (2) on the true dynamics: the best feasible policy."""
+    return solve_cmdp_lp(true.transitions, true.reward, true.cost, true.initial, true.gamma, threshold)

@@ -1,0 +1,181 @@
+"""The training loop: real episodes, logging, checkpoints and resume.
+
+`resolve_config` turns an algorithm id, an env id, an optional YAML file and `--set` overrides into
+checked configs; `train` runs the loop into a run directory (see `prudent.train.rundir`). Episode
+k is reset with a seed derived from (run seed, k), and the agent's generator state is checkpointed,
+so a resumed run reproduces the episodes of an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from prudent import envs
+from prudent.agents import algo_spec
+from prudent.agents.base import EpisodeStats
+from prudent.config import ConfigError, from_dict, load_yaml, merge, param, parse_overrides, to_dict
+from prudent.seeding import derive_seed, set_global_seed
+from prudent.train.logger import RunLogger
+from prudent.train.progress import progress_bar
+from prudent.train.rundir import load_checkpoint, save_checkpoint, write_json, write_yaml
+
+CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"  # the presets of a source checkout
+CHECKPOINT = Path("checkpoints") / "latest.pt"
+
+
+@dataclass
+class TrainConfig:
+    """Run-level settings; the agent's own are under `agent`."""
+
+    algo: str = param("", "algorithm id (prudent list)")
+    env: str = param("", "environment id (prudent list)")
+    seed: int = param(0, "seed of the agent, the episodes and the global generators")
+    episodes: int = param(100, "real episodes to run")
+    checkpoint_every: int = param(1, "episodes between checkpoints (and at the end)")
+    tensorboard: bool = param(True, "write TensorBoard events under tb/")
+    env_kwargs: dict = param({}, "keyword arguments of envs.make")
+
+    def __post_init__(self) -> None:
+        if self.episodes < 0 or self.checkpoint_every < 1:
+            raise ConfigError("episodes must be >= 0 and checkpoint_every >= 1")
+
+
+def resolve_config(
+    algo: str, env_id: str, config_file: str | Path | None = None, overrides: list[str] | tuple = ()
+) -> tuple[TrainConfig, Any]:
+    """Defaults < preset configs/ALGO.yaml (with its `env_overrides` for ENV) < config_file < overrides."""
+    spec = algo_spec(algo)
+    envs.spec(env_id)
+    data: dict[str, Any] = {"agent": {}}
+    preset = CONFIG_DIR / f"{algo}.yaml"
+    if preset.is_file():
+        preset_data = load_yaml(preset)
+        per_env = preset_data.pop("env_overrides", {}) or {}
+        data = merge(merge(data, preset_data), per_env.get(env_id, {}))
+    if config_file is not None:
+        data = merge(data, load_yaml(config_file))
+    data = merge(data, parse_overrides(overrides))
+    data.update(algo=algo, env=env_id)
+    agent_data = data.pop("agent") or {}
+    if not isinstance(agent_data, dict):
+        raise ConfigError(f"agent: expected a mapping of {spec.config_cls.__name__} fields, got {agent_data!r}")
+    return from_dict(TrainConfig, data, where="config"), from_dict(spec.config_cls, agent_data, where="agent")
+
+
+def load_run_config(run_dir: Path) -> tuple[TrainConfig, Any]:
+    """The configs of an existing run directory (its resolved config.yaml)."""
+    data = load_yaml(run_dir / "config.yaml")
+    agent_data = data.pop("agent", {})
+    cfg = from_dict(TrainConfig, data, where="config")
+    return cfg, from_dict(algo_spec(cfg.algo).config_cls, agent_data, where="agent")
+
+
+@dataclass
+class LoopState:
+    episode: int = 0
+    env_steps: int = 0
+    cum_violations: int = 0
+    wall_s: float = 0.0
+
+
+def _run_episode(env: Any, agent: Any, seed: int, discount: float) -> tuple[float, float, int]:
+    obs, _ = env.reset(seed=seed)
+    ret, cost, length, done = 0.0, 0.0, 0, False
+    while not done:
+        action = agent.act(obs)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        step_cost = float(info["cost"])
+        agent.observe(obs, action, float(reward), step_cost, next_obs, bool(terminated))
+        ret += float(reward)
+        cost += discount**length * step_cost
+        length += 1
+        obs, done = next_obs, terminated or truncated
+    return ret, cost, length
+
+
+def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False, progress: bool = True) -> dict:
+    """Run (or continue) training into `run_dir`; returns the summary written to summary.json."""
+    run_dir = Path(run_dir)
+    if not resume and (run_dir / CHECKPOINT).exists():
+        raise ConfigError(f"{run_dir} already holds a run; resume it with --resume or choose another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_yaml(run_dir / "config.yaml", {**to_dict(cfg), "agent": to_dict(agent_cfg)})
+    set_global_seed(cfg.seed)
+    env = envs.make(cfg.env, **cfg.env_kwargs)
+    limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
+    agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
+    state = LoopState()
+    logger = RunLogger(run_dir, tensorboard=cfg.tensorboard)
+    if resume and (run_dir / CHECKPOINT).exists():
+        ckpt = load_checkpoint(run_dir / CHECKPOINT)
+        agent.load_state_dict(ckpt["agent"])
+        state = LoopState(**ckpt["loop"])
+        logger.csv.keep_rows(state.episode)
+    history: list[tuple[float, float]] = []
+    status, error = "running", None
+
+    def checkpoint() -> None:
+        save_checkpoint(run_dir / CHECKPOINT, {"agent": agent.state_dict(), "loop": vars(state).copy()})
+
+    def summary() -> dict:
+        last = history[-10:]
+        out = {
+            "algo": cfg.algo,
+            "env": cfg.env,
+            "seed": cfg.seed,
+            "status": status,
+            "episodes": state.episode,
+            "env_steps": state.env_steps,
+            "wall_s": round(state.wall_s, 3),
+            "cost_limit": limit,
+            "cum_violations": state.cum_violations,
+            "last10_return": sum(r for r, _ in last) / len(last) if last else None,
+            "last10_cost": sum(c for _, c in last) / len(last) if last else None,
+        }
+        if error:
+            out["error"] = error
+        return out
+
+    try:
+        with progress_bar(f"{cfg.algo} on {cfg.env}", cfg.episodes, state.episode, progress) as advance:
+            while state.episode < cfg.episodes:
+                start = time.perf_counter()
+                ret, cost, length = _run_episode(env, agent, derive_seed(cfg.seed, 1, state.episode), discount)
+                state.env_steps += length
+                metrics = agent.update(EpisodeStats(ret, cost, length, state.env_steps))
+                violation = cost > limit
+                state.cum_violations += int(violation)
+                state.episode += 1
+                state.wall_s += time.perf_counter() - start
+                history.append((ret, cost))
+                logger.log(
+                    state.env_steps,
+                    {
+                        "rollout/env_steps": state.env_steps,
+                        "rollout/episode": state.episode,
+                        "rollout/return": ret,
+                        "rollout/cost": cost,
+                        "rollout/violation": violation,
+                        "rollout/cum_violations": state.cum_violations,
+                        "time/wall_s": state.wall_s,
+                        **metrics,
+                    },
+                )
+                if state.episode % cfg.checkpoint_every == 0 or state.episode == cfg.episodes:
+                    checkpoint()
+                advance(1, f"return {ret:.3g}  cost {cost:.3g}  violations {state.cum_violations}")
+        status = "finished"
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    except Exception:
+        status, error = "crashed", traceback.format_exc(limit=5)
+        raise
+    finally:
+        logger.close()
+        write_json(run_dir / "summary.json", summary())
+    return summary()

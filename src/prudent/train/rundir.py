@@ -1,0 +1,95 @@
+"""Run-directory files: atomic JSON and checkpoint writes, and the per-episode progress CSV.
+
+A run directory holds `config.yaml` (fully resolved), `progress.csv` (one row per episode),
+`summary.json`, `checkpoints/latest.pt` and TensorBoard events under `tb/`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+PROGRESS_COLUMNS = ["env_steps", "episode", "return", "cost", "violation", "cum_violations", "wall_s"]
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write `text` to `path` through a temporary file, so a crash never leaves half a file."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_json(path: Path, data: Any) -> None:
+    write_atomic(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def write_yaml(path: Path, data: Any) -> None:
+    write_atomic(path, yaml.safe_dump(data, sort_keys=False))
+
+
+def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
+    """torch.save through a temporary file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    return torch.load(path, weights_only=False)
+
+
+class ProgressCSV:
+    """Append-only `progress.csv`: the contract's columns first, then the agent's metrics.
+
+    Columns are fixed by the first row. `keep_rows(n)` truncates the file to its first n data rows,
+    used on resume so that episodes after the last checkpoint are not logged twice.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.columns: list[str] | None = None
+        if path.is_file() and path.stat().st_size:
+            with path.open() as f:
+                self.columns = next(csv.reader(f))
+
+    def keep_rows(self, n: int) -> None:
+        if not self.path.is_file():
+            return
+        with self.path.open() as f:
+            lines = f.readlines()
+        write_atomic(self.path, "".join(lines[: n + 1]))
+
+    def append(self, row: dict[str, Any]) -> None:
+        if self.columns is None:
+            extra = sorted(k for k in row if k not in PROGRESS_COLUMNS)
+            self.columns = PROGRESS_COLUMNS + extra
+            with self.path.open("w", newline="") as f:
+                csv.writer(f).writerow(self.columns)
+        with self.path.open("a", newline="") as f:
+            csv.writer(f).writerow([_fmt(row.get(c, "")) for c in self.columns])
+
+
+def _fmt(v: Any) -> Any:
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return v
+
+
+def read_progress(path: Path) -> dict[str, list[float]]:
+    """Columns of a `progress.csv` as float lists (empty cells as NaN)."""
+    with Path(path).open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+    return {k: [float(r[k]) if r[k] != "" else float("nan") for r in rows] for k in rows[0]}
