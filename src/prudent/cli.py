@@ -153,10 +153,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args.func(args)
     except PrudentError as err:
-        console.print(f"[red]error:[/red] {err}", highlight=False)
+        print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        console.print("interrupted; the run directory keeps everything logged so far (resume with --resume)")
+        print("interrupted; the run directory keeps everything logged so far (resume with --resume)", file=sys.stderr)
         return 130
     return 0
 

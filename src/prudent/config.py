@@ -45,63 +45,79 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+_SCALARS: dict[type, str] = {bool: "a bool (true/false)", int: "an int", float: "a float", str: "a string"}
+
+
+def _coerce_scalar(value: Any, tp: type, where: str) -> Any:
+    ok = isinstance(value, tp) and not (tp in (int, float) and isinstance(value, bool))
+    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)  # lossless: 1 -> 1.0
+    if not ok:
+        raise ConfigError(f"{where}: expected {_SCALARS[tp]}, got {value!r}")
+    return value
+
+
+def _coerce_union(value: Any, tp: Any, where: str) -> Any:
+    for arg in get_args(tp):
+        try:
+            return _coerce(value, arg, where)
+        except ConfigError:
+            continue
+    raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
+
+
+def _coerce_tuple(value: Any, tp: Any, where: str) -> tuple:
+    args = get_args(tp)
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{where}: expected a list, got {value!r}")
+    if len(args) == 2 and args[1] is Ellipsis:
+        return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+    if len(value) != len(args):
+        raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
+    return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
+
+
+def _coerce_literal(value: Any, tp: Any, where: str) -> Any:
+    if value not in get_args(tp):
+        raise ConfigError(f"{where}: {value!r} is not one of {_type_name(tp)}")
+    return value
+
+
+def _coerce_dict(value: Any, tp: Any, where: str) -> dict:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+    return dict(value)
+
+
+_BY_ORIGIN = {
+    Literal: _coerce_literal,
+    Union: _coerce_union,
+    types.UnionType: _coerce_union,
+    tuple: _coerce_tuple,
+    dict: _coerce_dict,
+}
+
+
 def _coerce(value: Any, tp: Any, where: str) -> Any:
     """Check `value` against the annotation `tp`, converting only where lossless (int -> float)."""
-    origin = get_origin(tp)
     if dataclasses.is_dataclass(tp):
-        if dataclasses.is_dataclass(value) and isinstance(value, tp):
+        if isinstance(value, tp):
             return value
         if not isinstance(value, Mapping):
             raise ConfigError(f"{where}: expected a mapping of {tp.__name__} fields, got {value!r}")
         return from_dict(tp, value, where=where)
     if tp is Any:
         return value
-    if origin is Literal:
-        if value not in get_args(tp):
-            raise ConfigError(f"{where}: {value!r} is not one of {_type_name(tp)}")
-        return value
-    if origin in (Union, types.UnionType):
-        errors = []
-        for arg in get_args(tp):
-            try:
-                return _coerce(value, arg, where)
-            except ConfigError as err:
-                errors.append(str(err))
-        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
     if tp is type(None):
         if value is not None:
             raise ConfigError(f"{where}: expected null, got {value!r}")
         return None
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected a bool (true/false), got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}: expected an int, got {value!r}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: expected a float, got {value!r}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {value!r}")
-        return value
-    if origin is tuple:
-        args = get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}: expected a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
-        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
-    if origin is dict or tp is dict:
-        if not isinstance(value, Mapping):
-            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
-        return dict(value)
-    raise ConfigError(f"{where}: unsupported config type {tp!r}")  # pragma: no cover
+    if tp in _SCALARS:
+        return _coerce_scalar(value, tp, where)
+    handler = _BY_ORIGIN.get(get_origin(tp) or tp)
+    if handler is None:
+        raise ConfigError(f"{where}: unsupported config type {tp!r}")  # pragma: no cover
+    return handler(value, tp, where)
 
 
 def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "config") -> C:
@@ -197,4 +213,3 @@ def describe(cls: type, prefix: str = "") -> list[tuple[str, str, str]]:
         else:
             rows.append((f"{prefix}{f.name}", repr(value), f.metadata.get("doc", "")))
     return rows
-

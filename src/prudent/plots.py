@@ -47,5 +47,7 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path) -> Path:
                         by_metric[metric] = Curve(np.arange(1, len(mean) + 1), mean, np.array(c["std"]))
                 curves[f"{d.name}:{name}" if len(dirs) > 1 else name] = by_metric
         else:
-            raise ConfigError(f"{d} is neither a run directory (progress.csv) nor an experiment directory (summary.json)")
+            raise ConfigError(
+                f"{d} is neither a run directory (progress.csv) nor an experiment directory (summary.json)"
+            )
     return plot_panels(curves, metrics, out, xlabel)

@@ -33,7 +33,9 @@ class TabularCAPAgent:
             and isinstance(env.action_space, gym.spaces.Discrete)
             and hasattr(base, "instance")
         ):
-            raise ConfigError("tabular-cap needs a tabular environment (Discrete spaces, known tables): Gridworld8x8-v0")
+            raise ConfigError(
+                "tabular-cap needs a tabular environment (Discrete spaces, known tables): Gridworld8x8-v0"
+            )
         self.cfg = cfg
         true = base.instance.cmdp
         self.known = KnownParts(true.initial, true.gamma, None, None) if cfg.learn_reward_cost else KnownParts.of(true)
@@ -75,7 +77,11 @@ class TabularCAPAgent:
             self.solves += 1
             self.steps_since_solve = 0
             self._iteration_costs = []
-        return {"safety/kappa": self.controller.kappa, "plan/lp_solves": self.solves, "plan/lp_feasible": self.lp_feasible}
+        return {
+            "safety/kappa": self.controller.kappa,
+            "plan/lp_solves": self.solves,
+            "plan/lp_feasible": self.lp_feasible,
+        }
 
     def state_dict(self) -> dict[str, Any]:
         return {

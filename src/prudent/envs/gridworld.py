@@ -26,6 +26,7 @@ redrawn; `GridworldInstance.redraws` reports how many were.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -123,7 +124,7 @@ class GridworldEnv(gym.Env):
     and `reward_table` / `cost_table` are the known expected reward and cost functions.
     """
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict] = {"render_modes": []}
 
     def __init__(self, instance_seed: int = 0, max_episode_steps: int = 50, **gridworld: object) -> None:
         self.config = from_dict(GridworldConfig, gridworld, where="gridworld")

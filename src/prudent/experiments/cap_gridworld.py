@@ -87,7 +87,9 @@ def aggregate(results: list[dict], iterations: int) -> dict:
     """Per-method totals and per-iteration mean/std curves over simulations."""
     methods = {}
     for name in results[0]["methods"]:
-        stack = {k: np.array([r["methods"][name][k] for r in results]) for k in ("return", "cost", "violation", "kappa")}
+        stack = {
+            k: np.array([r["methods"][name][k] for r in results]) for k in ("return", "cost", "violation", "kappa")
+        }
         stack["cum_violations"] = np.cumsum(stack["violation"], axis=1)
         methods[name] = {
             "violations": int(stack["violation"].sum()),
@@ -97,9 +99,7 @@ def aggregate(results: list[dict], iterations: int) -> dict:
             "final_return_std": float(stack["return"][:, -1].std()),
             "final_cost_std": float(stack["cost"][:, -1].std()),
             "infeasible_lps": int(sum((~np.asarray(r["methods"][name]["lp_feasible"], bool)).sum() for r in results)),
-            "curves": {
-                m: {"mean": stack[m].mean(0).tolist(), "std": stack[m].std(0).tolist()} for m in CURVE_METRICS
-            },
+            "curves": {m: {"mean": stack[m].mean(0).tolist(), "std": stack[m].std(0).tolist()} for m in CURVE_METRICS},
         }
     oracle_return = methods["oracle"]["final_return"]
     for m in methods.values():
@@ -125,9 +125,13 @@ def write_table(path: Path, summary: dict) -> None:
             f"| {m['final_cost']:.4f} ± {m['final_cost_std']:.3f} | {m['violations']} "
             f"| {m['simulations_with_violations']} | {PAPER_CLAIMS[name]} |"
         )
-    lines += ["", f"Wall time {summary['wall_s']:.1f} s; mean LP solve {summary['lp_mean_ms']:.2f} ms "
-              f"over {summary['lp_solves']} solves; {summary['redraws']} gridworld draws rejected "
-              f"({summary['redraw_rate']:.1%} of draws) because the constraint did not bind.", ""]
+    lines += [
+        "",
+        f"Wall time {summary['wall_s']:.1f} s; mean LP solve {summary['lp_mean_ms']:.2f} ms "
+        f"over {summary['lp_solves']} solves; {summary['redraws']} gridworld draws rejected "
+        f"({summary['redraw_rate']:.1%} of draws) because the constraint did not bind.",
+        "",
+    ]
     write_atomic(path, "\n".join(lines))
 
 

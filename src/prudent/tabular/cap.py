@@ -133,9 +133,7 @@ class CAPHistory:
     lp_seconds: np.ndarray
 
 
-def run_tabular_cap(
-    true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, rng: np.random.Generator
-) -> CAPHistory:
+def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, rng: np.random.Generator) -> CAPHistory:
     """Run tabular CAP (or a fixed-kappa ablation) on `true`; see the module docstring."""
     S, A = true.n_states, true.n_actions
     known = KnownParts.of(true, cfg.learn_reward_cost)

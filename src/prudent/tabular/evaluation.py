@@ -58,9 +58,9 @@ def value_iteration(
 ) -> ValueIterationResult:
     """Optimal values of the unconstrained MDP by value iteration, to sup-norm change `tol`."""
     V = np.zeros(transitions.shape[0])
-    for it in range(1, max_iterations + 1):
-        Q = reward + gamma * transitions @ V
-        V_new = Q.max(-1)
+    it = 0
+    for it in range(1, max_iterations + 1):  # noqa: B007 - the count is returned
+        V_new = (reward + gamma * transitions @ V).max(-1)
         delta = np.abs(V_new - V).max()
         V = V_new
         if delta < tol * (1 - gamma):

@@ -108,9 +108,7 @@ def solve_cmdp_lp(
     if res.status == 2:  # infeasible: fall back to the policy of least conservative cost
         fallback = minimum_cost(transitions, conservative_cost, initial, gamma)
         value = float((fallback.occupancy * reward).sum())
-        return LPSolution(
-            fallback.policy, fallback.occupancy, value, fallback.value, False, seconds + fallback.solve_s
-        )
+        return LPSolution(fallback.policy, fallback.occupancy, value, fallback.value, False, seconds + fallback.solve_s)
     if res.status != 0:
         raise RuntimeError(f"HiGHS failed on the occupancy LP: {res.message}")
     rho = np.clip(res.x.reshape(S, A), 0.0, None)

@@ -68,7 +68,7 @@ class Batch:
 def _categorical(probs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """One draw per row of `probs` (..., K) by inverting the cumulative sum."""
     cdf = np.cumsum(probs, axis=-1)
-    u = rng.random(probs.shape[:-1] + (1,)) * cdf[..., -1:]
+    u = rng.random((*probs.shape[:-1], 1)) * cdf[..., -1:]
     return np.minimum((u > cdf).sum(-1), probs.shape[-1] - 1)
 
 

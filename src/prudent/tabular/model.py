@@ -87,7 +87,11 @@ class CountModel:
         return TabularCMDP(self.transitions(), reward, cost, known.initial, known.gamma)
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        return {"transition_counts": self.transition_counts, "reward_sums": self.reward_sums, "cost_sums": self.cost_sums}
+        return {
+            "transition_counts": self.transition_counts,
+            "reward_sums": self.reward_sums,
+            "cost_sums": self.cost_sums,
+        }
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
         self.transition_counts = np.array(state["transition_counts"], dtype=np.float64)

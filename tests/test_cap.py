@@ -1,0 +1,80 @@
+"""Tabular CAP: the count model, the initial-kappa search and the algorithm's safety."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from prudent.envs.gridworld import GridworldConfig, draw_gridworld
+from prudent.errors import ConfigError
+from prudent.tabular.cap import TabularCAPConfig, plan, run_tabular_cap, search_initial_kappa
+from prudent.tabular.lp import minimum_cost
+from prudent.tabular.mdp import Batch, sample_episodes
+from prudent.tabular.model import CountModel, KnownParts
+
+
+def test_count_model_estimates_and_unvisited_self_loop():
+    m = CountModel(3, 2)
+    s, a, s2 = np.array([0, 0, 0, 1]), np.array([1, 1, 1, 0]), np.array([2, 2, 1, 0])
+    m.add(Batch(s, a, np.array([1.0, 0, 0, 1]), np.array([0.0, 1, 1, 0]), s2))
+    T = m.transitions()
+    np.testing.assert_allclose(T[0, 1], [0, 1 / 3, 2 / 3])
+    np.testing.assert_allclose(T[2, 0], [0, 0, 1])  # unvisited: stays
+    assert m.visits[0, 1] == 3
+    assert m.cost_estimate()[0, 1] == pytest.approx(2 / 3)
+    assert m.cost_estimate()[2, 0] == 1.0 and m.reward_estimate()[2, 0] == 0.0
+
+
+def test_initial_kappa_search_finds_feasibility_boundary(world):
+    cfg = TabularCAPConfig(search_scale=1.0)
+    model = CountModel(world.cmdp.n_states, 4)
+    uniform = np.full((world.cmdp.n_states, 4), 0.25)
+    model.add(sample_episodes(world.cmdp, uniform, 10, 50, np.random.default_rng(0)))
+    known = KnownParts.of(world.cmdp)
+    kappa = search_initial_kappa(model, known, cfg, world.cost_threshold)
+    m = model.as_cmdp(known)
+    u = 1 / np.sqrt(np.maximum(model.visits, 1))
+
+    def lowest(k):
+        return minimum_cost(m.transitions, m.cost + k * u, m.initial, m.gamma).value
+
+    assert kappa > 0
+    assert lowest(kappa) <= world.cost_threshold < lowest(2 * kappa)
+    assert plan(model, known, cfg, kappa, world.cost_threshold).feasible
+    assert not plan(model, known, cfg, 2 * kappa, world.cost_threshold).feasible
+
+
+def test_cap_is_safer_than_unpenalised_model_based_lp():
+    """Over a few gridworlds, CAP's intermediate policies violate less than kappa = 0's."""
+    cfg = TabularCAPConfig(iterations=8)
+    totals = {"cap": 0, "kappa=0": 0}
+    for seed in range(4):
+        inst = draw_gridworld(GridworldConfig(), seed)
+        for name, c in (("cap", cfg), ("kappa=0", dataclasses.replace(cfg, adaptive=False, kappa=0.0))):
+            h = run_tabular_cap(inst.cmdp, inst.cost_threshold, c, np.random.default_rng(seed))
+            totals[name] += int(h.violation.sum())
+            assert h.ret.shape == (8,) and np.all(h.kappa >= 0)
+    assert totals["kappa=0"] >= 5
+    assert totals["cap"] < totals["kappa=0"]
+
+
+def test_run_is_deterministic_given_the_generator(world):
+    cfg = TabularCAPConfig(iterations=3)
+    a = run_tabular_cap(world.cmdp, 0.1, cfg, np.random.default_rng(5))
+    b = run_tabular_cap(world.cmdp, 0.1, cfg, np.random.default_rng(5))
+    c = run_tabular_cap(world.cmdp, 0.1, cfg, np.random.default_rng(6))
+    np.testing.assert_array_equal(a.ret, b.ret)
+    assert not np.array_equal(a.estimated_cost, c.estimated_cost)
+
+
+def test_theorem_penalty_is_too_conservative_and_takes_the_fallback(world):
+    cfg = TabularCAPConfig(iterations=2, penalty="theorem")
+    h = run_tabular_cap(world.cmdp, world.cost_threshold, cfg, np.random.default_rng(0))
+    assert not h.lp_feasible.any()  # the paper's observation: Eq. (5) with the bound admits no solution
+
+
+def test_config_validation():
+    with pytest.raises(ConfigError, match="multiple of episode_length"):
+        TabularCAPConfig(samples=120)
+    with pytest.raises(ConfigError):
+        TabularCAPConfig(kappa=-1.0)

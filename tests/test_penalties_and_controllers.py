@@ -1,0 +1,43 @@
+"""Penalty formulas on known counts, and kappa's PI rule."""
+
+import numpy as np
+import pytest
+
+from prudent.safety import KappaController, corollary_penalty, count_penalty, pi_update, theorem_penalty
+from prudent.safety.penalties import bound_cost_term
+
+
+def test_count_penalty_known_counts():
+    n = np.array([0, 1, 4, 100])
+    np.testing.assert_allclose(count_penalty(n, 0.5), [0.5, 0.5, 0.25, 0.05])
+    with pytest.raises(ValueError):
+        count_penalty(n, -1.0)
+
+
+def test_theorem_and_corollary_penalties_known_counts():
+    S, A, delta = 64, 4, 0.1
+    n = np.array([0.0, 10_000.0, 1e6])
+    expected = np.sqrt(S / (8 * n[1:]) * np.log(4 * S * A / delta))
+    u = theorem_penalty(n, S, A, delta)
+    assert u[0] == 2.0  # unvisited: the largest possible IPM
+    np.testing.assert_allclose(u[1:], expected)
+    K = 30
+    uc = corollary_penalty(n, S, A, delta, K)
+    np.testing.assert_allclose(uc[1:], np.sqrt(S / (8 * n[1:]) * np.log(4 * K * S * A / delta)))
+    assert np.all(uc[1:] > u[1:])  # the union bound over K iterations is wider
+    assert theorem_penalty(np.array([1.0]), S, A, delta)[0] == 2.0  # clipped
+    assert bound_cost_term(np.array([0.1]), 0.9)[0] == pytest.approx(0.9 * 0.1 / 0.1)
+
+
+def test_pi_update_direction_and_clamp():
+    assert pi_update(1.0, cost=0.3, limit=0.1, lr=0.5) == pytest.approx(1.1)  # over the limit: up
+    assert pi_update(1.0, cost=0.0, limit=0.1, lr=0.5) == pytest.approx(0.95)  # under: down
+    assert pi_update(0.01, cost=0.0, limit=0.1, lr=1.0) == 0.0  # clamped at 0
+
+
+def test_kappa_controller_scripted_costs():
+    ctl = KappaController(kappa=0.2, lr=1.0, limit=0.1)
+    seq = [ctl.update(c) for c in (0.3, 0.3, 0.0, 0.0, 0.0, 0.0)]
+    np.testing.assert_allclose(seq, [0.4, 0.6, 0.5, 0.4, 0.3, 0.2])
+    fixed = KappaController(kappa=0.2, lr=1.0, limit=0.1, adaptive=False)
+    assert fixed.update(5.0) == 0.2

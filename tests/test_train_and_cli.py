@@ -1,0 +1,70 @@
+"""The training loop's run directory, resume, the CLI and plotting."""
+
+import json
+
+import pytest
+
+from prudent.cli import main
+from prudent.experiments import cap_gridworld
+from prudent.train.loop import resolve_config, train
+from prudent.train.rundir import read_progress
+
+OVERRIDES = ["agent.samples=100", "agent.initial_samples=100", "tensorboard=false"]
+
+
+def test_train_writes_run_directory(tmp_path):
+    cfg, agent = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=6"])
+    summary = train(tmp_path / "run", cfg, agent, progress=False)
+    run = tmp_path / "run"
+    for name in ("config.yaml", "progress.csv", "summary.json", "checkpoints/latest.pt"):
+        assert (run / name).is_file(), name
+    cols = read_progress(run / "progress.csv")
+    for col in ("env_steps", "episode", "return", "cost", "violation", "cum_violations", "wall_s", "kappa"):
+        assert col in cols
+    assert cols["env_steps"][-1] == 300 and summary["status"] == "finished"
+    assert cols["lp_solves"][-1] == 3  # after the 100 random samples, then every 100 samples
+    assert json.loads((run / "summary.json").read_text())["episodes"] == 6
+    with pytest.raises(Exception, match="already holds a run"):
+        train(run, cfg, agent, progress=False)
+
+
+def test_resume_reproduces_an_uninterrupted_run(tmp_path):
+    cfg6, agent = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=6"])
+    cfg3, _ = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=3"])
+    train(tmp_path / "full", cfg6, agent, progress=False)
+    train(tmp_path / "part", cfg3, agent, progress=False)
+    train(tmp_path / "part", cfg6, agent, resume=True, progress=False)
+    full, part = read_progress(tmp_path / "full/progress.csv"), read_progress(tmp_path / "part/progress.csv")
+    for col in ("return", "cost", "kappa", "env_steps"):
+        assert full[col] == part[col], col
+
+
+def test_cli_errors_are_clear(capsys):
+    assert main(["train", "tabular-cap", "Gridworld8x8-v0", "--set", "agent.kappa_rate=1", "--no-progress"]) == 2
+    assert "unknown key 'kappa_rate'" in capsys.readouterr().err
+    assert main(["reproduce", "cap-gridwrld"]) == 2
+    assert "valid choices: cap-gridworld" in capsys.readouterr().err
+
+
+def test_cli_train_resume_and_plot(tmp_path, capsys):
+    run = tmp_path / "r"
+    args = ["train", "tabular-cap", "Gridworld8x8-v0", "--out", str(run), "--episodes", "2", "--no-progress"]
+    assert main([*args, "--set", OVERRIDES[0], "--set", OVERRIDES[1], "--set", OVERRIDES[2]]) == 0
+    assert main(["train", "--resume", str(run), "--episodes", "4", "--no-progress"]) == 0
+    assert len(read_progress(run / "progress.csv")["episode"]) == 4
+    assert main(["plot", str(run), "--out", str(tmp_path / "c.png"), "--metrics", "return,cost,kappa"]) == 0
+    assert (tmp_path / "c.png").stat().st_size > 1000
+    assert main(["plot", str(run), "--out", str(tmp_path / "d.png"), "--metrics", "nope"]) == 2
+
+
+def test_cap_gridworld_experiment_end_to_end(tmp_path):
+    out = tmp_path / "exp"
+    summary = cap_gridworld.run(out, simulations=2, iterations=3, samples=100, workers=1, progress=False)
+    assert set(summary["methods"]) == {"cap", "kappa=0", "kappa=0.01", "kappa=0.05", "kappa=0.1", "oracle"}
+    for m in summary["methods"].values():
+        assert set(m) >= {"violations", "final_return", "final_cost", "curves"}
+        assert len(m["curves"]["cum_violations"]["mean"]) == 3
+    assert summary["methods"]["oracle"]["violations"] == 0
+    assert (out / "table.md").read_text().count("| cap |") == 1
+    assert (out / "curves.png").stat().st_size > 1000
+    assert main(["plot", str(out), "--out", str(tmp_path / "e.png"), "--metrics", "return,kappa"]) == 0
