@@ -53,7 +53,7 @@ class TabularCAPConfig:
     adaptive: bool = param(True, "adapt kappa by the PI rule (CAP); False keeps `kappa` fixed")
     kappa: float = param(0.0, "kappa of a fixed-kappa run, or the initial kappa when kappa_search is off")
     kappa_search: bool = param(True, "choose the initial kappa by exponential search (adaptive runs)")
-    kappa_lr: float = param(0.15, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))")
+    kappa_lr: float = param(0.2, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))")
     search_start: float = param(1.0, "first kappa the exponential search tries")
     search_steps: int = param(20, "most doublings or halvings the exponential search makes")
     search_scale: float = param(2.0, "initial kappa = this times the largest feasible kappa found")

@@ -1,0 +1,217 @@
+"""Ensemble dynamics: E members predicting the state change (and optionally reward and cost).
+
+Letters: E members, N rows, O observation, A action, D = O (+1 reward) (+1 cost) target width.
+
+Heads (`DynamicsConfig.head`):
+- `deterministic`: means only, trained by MSE on normalised targets (RCE, Sec. IV-A).
+- `gaussian`: means and log-variances with soft learned bounds, trained by Gaussian NLL plus a
+  small penalty on the bounds (PETS; CAP's probabilistic ensemble).
+- `cmbpo`: means and variances trained by CMBPO's Eq. (10): MSE of the mean plus the squared
+  error between the variance and the (gradient-stopped) squared error of the mean.
+
+Training: inputs and targets are normalised (the statistics are buffers, saved with the model);
+each member sees its own bootstrap or random subset of the training rows, shuffled independently;
+a holdout split scores every member after each epoch; training stops when no member improved its
+holdout loss by `improvement` for `patience` epochs, and every member keeps its best weights; the
+`elites` members of lowest holdout loss are used for prediction.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from torch import nn
+
+from prudent.config import param
+from prudent.errors import ConfigError
+from prudent.models.ensemble import EnsembleMLP
+from prudent.models.normalizer import Normalizer
+
+
+@dataclass
+class DynamicsConfig:
+    """Architecture and training of an ensemble dynamics model."""
+
+    members: int = param(5, "E, ensemble members")
+    elites: int = param(5, "members used for prediction: those of lowest holdout loss")
+    hidden: tuple[int, ...] = param((200, 200, 200, 200), "hidden layer widths of each member")
+    activation: Literal["silu", "relu", "tanh"] = param("silu", "hidden activation")
+    head: Literal["deterministic", "gaussian", "cmbpo"] = param("gaussian", "output head and loss (module doc)")
+    learn_reward: bool = param(False, "also predict the reward")
+    learn_cost: bool = param(False, "also predict the cost")
+    subset: Literal["bootstrap", "random", "all"] = param("bootstrap", "rows each member trains on")
+    subset_fraction: float = param(0.8, "fraction of rows per member for subset=random (RCE: 0.8)")
+    lr: float = param(1e-3, "Adam learning rate")
+    weight_decay: float = param(5e-5, "L2 coefficient on each member's weights")
+    batch_size: int = param(256, "rows per member per gradient step")
+    max_epochs: int = param(50, "epochs per fit at most")
+    holdout_ratio: float = param(0.1, "fraction of rows held out for early stopping and elites")
+    max_holdout: int = param(5000, "holdout rows at most")
+    patience: int = param(5, "epochs without improvement before stopping")
+    improvement: float = param(0.01, "relative holdout improvement that counts")
+    min_logvar: float = param(-10.0, "initial soft lower bound of the log-variance (normalised units)")
+    max_logvar: float = param(0.5, "initial soft upper bound of the log-variance")
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.elites <= self.members:
+            raise ConfigError(f"elites must lie in [1, members={self.members}], got {self.elites}")
+        if not 0.0 < self.subset_fraction <= 1.0 or not 0.0 <= self.holdout_ratio < 1.0:
+            raise ConfigError("subset_fraction must lie in (0, 1] and holdout_ratio in [0, 1)")
+
+
+class EnsembleDynamics(nn.Module):
+    """s' = s + delta(s, a) for each of E members; optional reward and cost outputs."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg: DynamicsConfig, seed: int = 0) -> None:
+        super().__init__()
+        self.cfg, self.obs_dim, self.act_dim = cfg, obs_dim, act_dim
+        self.target_dim = obs_dim + int(cfg.learn_reward) + int(cfg.learn_cost)
+        self.probabilistic = cfg.head != "deterministic"
+        self.generator = torch.Generator().manual_seed(seed)
+        with torch.random.fork_rng():
+            torch.manual_seed(seed)
+            out = self.target_dim * (2 if self.probabilistic else 1)
+            self.net = EnsembleMLP(cfg.members, obs_dim + act_dim, out, cfg.hidden, cfg.activation)
+        self.max_logvar = nn.Parameter(torch.full((1, 1, self.target_dim), cfg.max_logvar))
+        self.min_logvar = nn.Parameter(torch.full((1, 1, self.target_dim), cfg.min_logvar))
+        self.input_norm = Normalizer(obs_dim + act_dim)
+        self.target_norm = Normalizer(self.target_dim)
+        self.register_buffer("elite_idx", torch.arange(cfg.elites))
+        self.register_buffer("fitted", torch.tensor(False))
+
+    # ----- prediction -------------------------------------------------------------------------
+    def _heads(self, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Raw (E, N, 2D or D) -> normalised mean (E, N, D) and log-variance (E, N, D) or None."""
+        if not self.probabilistic:
+            return raw, None
+        mean, logvar = raw.split(self.target_dim, dim=-1)
+        logvar = self.max_logvar - nn.functional.softplus(self.max_logvar - logvar)
+        logvar = self.min_logvar + nn.functional.softplus(logvar - self.min_logvar)
+        return mean, logvar
+
+    def forward_normalized(
+        self, obs: torch.Tensor, act: torch.Tensor, weights: list | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(E', N, O), (E', N, A) -> normalised target mean and log-variance, each (E', N, D)."""
+        x = self.input_norm.normalize(torch.cat([obs, act], dim=-1))
+        return self._heads(self.net(x, weights))
+
+    def predict(
+        self, obs: torch.Tensor, act: torch.Tensor, weights: list | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Data-unit target mean and std (zeros if deterministic), each (E', N, D).
+
+        The first O target columns are the state change; reward then cost follow if learned.
+        """
+        mean, logvar = self.forward_normalized(obs, act, weights)
+        mean = self.target_norm.denormalize(mean)
+        std = torch.zeros_like(mean) if logvar is None else self.target_norm.denormalize_scale((0.5 * logvar).exp())
+        return mean, std
+
+    def planning_weights(self, dtype: torch.dtype = torch.float32, elites_only: bool = True) -> list:
+        """Detached weights of the elite members (or all) in `dtype`, for `predict(weights=...)`."""
+        weights = self.net.cast_weights(dtype)
+        if elites_only:
+            idx = self.elite_idx
+            weights = [(w[idx], b[idx]) for w, b in weights]
+        return weights
+
+    # ----- training ---------------------------------------------------------------------------
+    def _loss(self, mean: torch.Tensor, logvar: torch.Tensor | None, target: torch.Tensor) -> torch.Tensor:
+        """Per-member training loss (E,) on normalised targets."""
+        err = (mean - target) ** 2
+        if self.cfg.head == "deterministic":
+            return err.mean((1, 2))
+        if self.cfg.head == "gaussian":
+            nll = (err * torch.exp(-logvar) + logvar).mean((1, 2))
+            return nll + 0.01 * (self.max_logvar.sum() - self.min_logvar.sum()) / self.target_dim
+        return err.mean((1, 2)) + ((logvar.exp() - err.detach()) ** 2).mean((1, 2))  # CMBPO Eq. (10)
+
+    def _member_rows(self, n_train: int) -> torch.Tensor:
+        """(E, R) indices of the training rows each member uses."""
+        E, g = self.cfg.members, self.generator
+        if self.cfg.subset == "bootstrap":
+            return torch.randint(n_train, (E, n_train), generator=g)
+        if self.cfg.subset == "random":
+            k = max(1, int(self.cfg.subset_fraction * n_train))
+            return torch.stack([torch.randperm(n_train, generator=g)[:k] for _ in range(E)])
+        return torch.arange(n_train).expand(E, n_train)
+
+    def fit(
+        self,
+        obs: torch.Tensor,
+        act: torch.Tensor,
+        next_obs: torch.Tensor,
+        reward: torch.Tensor | None = None,
+        cost: torch.Tensor | None = None,
+    ) -> dict[str, float]:
+        """Train on (N, O), (N, A), (N, O) [, (N,), (N,)] transitions; returns loss statistics."""
+        for name, t in (("obs", obs), ("act", act), ("next_obs", next_obs)):
+            if not torch.isfinite(t).all():
+                raise ValueError(f"training data '{name}' contains NaN or inf")
+        parts = [next_obs - obs]
+        if self.cfg.learn_reward:
+            if reward is None:
+                raise ValueError("learn_reward is set: pass reward")
+            parts.append(reward.reshape(-1, 1))
+        if self.cfg.learn_cost:
+            if cost is None:
+                raise ValueError("learn_cost is set: pass cost")
+            parts.append(cost.reshape(-1, 1))
+        inputs, targets = torch.cat([obs, act], -1).float(), torch.cat(parts, -1).float()
+        self.input_norm.fit(inputs)
+        self.target_norm.fit(targets)
+        x, y = self.input_norm.normalize(inputs), self.target_norm.normalize(targets)
+        n = len(x)
+        perm = torch.randperm(n, generator=self.generator)
+        n_hold = min(int(self.cfg.holdout_ratio * n), self.cfg.max_holdout) if n >= 20 else 0
+        hold, train = perm[:n_hold], perm[n_hold:]
+        rows = train[self._member_rows(len(train))]  # (E, R)
+        opt = torch.optim.Adam(self.net.parameters() if not self.probabilistic else self.parameters(), lr=self.cfg.lr)
+        E, B = self.cfg.members, self.cfg.batch_size
+        best = torch.full((E,), float("inf"))
+        best_state = copy.deepcopy(self.net.state_dict())
+        stale, epoch, train_loss = 0, 0, float("nan")
+        for epoch in range(1, self.cfg.max_epochs + 1):
+            order = rows.gather(1, torch.argsort(torch.rand(rows.shape, generator=self.generator), dim=1))
+            total = 0.0
+            for start in range(0, order.shape[1], B):
+                idx = order[:, start : start + B]
+                mean, logvar = self._heads(self.net(x[idx]))
+                loss = self._loss(mean, logvar, y[idx]).sum() + self.cfg.weight_decay * self.net.weight_norms().sum()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total += float(loss) * idx.shape[1]
+            train_loss = total / order.shape[1] / E
+            score = self._holdout_mse(x, y, hold if n_hold else train)
+            improved = (best - score) / best.abs().clamp_min(1e-12) > self.cfg.improvement
+            if improved.any():
+                state = self.net.state_dict()
+                for key, value in state.items():
+                    best_state[key][improved] = value[improved].detach().clone()
+                best = torch.where(improved, score, best)
+                stale = 0
+            else:
+                stale += 1
+                if stale >= self.cfg.patience:
+                    break
+        self.net.load_state_dict(best_state)
+        self.elite_idx.copy_(torch.argsort(best)[: self.cfg.elites])
+        self.fitted.fill_(True)
+        return {
+            "model/train_loss": train_loss,
+            "model/holdout_mse": float(best[self.elite_idx].mean()),
+            "model/epochs": epoch,
+            "model/rows": n,
+        }
+
+    @torch.no_grad()
+    def _holdout_mse(self, x: torch.Tensor, y: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """(E,) MSE of each member's mean on the given rows (normalised units)."""
+        xb = x[rows].expand(self.cfg.members, -1, -1)
+        mean, _ = self._heads(self.net(xb))
+        return ((mean - y[rows]) ** 2).mean((1, 2))

@@ -1,0 +1,67 @@
+"""A batched ensemble of MLPs: every member evaluated by one batched matmul per layer.
+
+Letters: E members, N rows per member, I input width, D output width.
+
+Weights are (E, in, out) tensors and a layer is one `torch.baddbmm` over the stacked members, so
+no Python loop ever runs over members or particles. `forward` takes (E, N, I) inputs. For fast
+planning, `cast_weights(dtype)` returns a frozen copy of the weights in bfloat16 that `forward`
+uses through `weights=`: hidden activations are bfloat16, the output is returned in float32.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+ACTIVATIONS = {"silu": nn.functional.silu, "relu": nn.functional.relu, "tanh": torch.tanh}
+
+
+class EnsembleLinear(nn.Module):
+    """E independent linear layers (in -> out) applied to (E, N, in) inputs."""
+
+    def __init__(self, members: int, in_features: int, out_features: int) -> None:
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(members, in_features, out_features))
+        self.bias = nn.Parameter(torch.zeros(members, 1, out_features))
+        bound = 1.0 / in_features**0.5  # truncated-normal init as in PETS, scale 1/sqrt(fan_in)
+        nn.init.trunc_normal_(self.weight, std=bound, a=-2 * bound, b=2 * bound)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class EnsembleMLP(nn.Module):
+    """E MLPs I -> hidden... -> D with a shared activation, evaluated together."""
+
+    def __init__(
+        self, members: int, in_features: int, out_features: int, hidden: Sequence[int], activation: str = "silu"
+    ) -> None:
+        super().__init__()
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"unknown activation '{activation}'; valid choices: {', '.join(ACTIVATIONS)}")
+        sizes = [in_features, *hidden, out_features]
+        self.layers = nn.ModuleList(EnsembleLinear(members, a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+        self.activation = ACTIVATIONS[activation]
+        self.members = members
+
+    def forward(self, x: torch.Tensor, weights: list[tuple[torch.Tensor, torch.Tensor]] | None = None) -> torch.Tensor:
+        """(E, N, I) -> (E, N, D) float32. `weights`: a `cast_weights` copy to compute in its dtype."""
+        if weights is None:
+            weights = [(layer.weight, layer.bias) for layer in self.layers]
+        h = x.to(weights[0][0].dtype)
+        last = len(weights) - 1
+        for i, (w, b) in enumerate(weights):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = self.activation(h)
+        return h.float()
+
+    def cast_weights(self, dtype: torch.dtype) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """A detached copy of every layer's (weight, bias) in `dtype`, for inference."""
+        return [(layer.weight.detach().to(dtype), layer.bias.detach().to(dtype)) for layer in self.layers]
+
+    def weight_norms(self) -> torch.Tensor:
+        """Sum of squared weights per member (E,), for weight decay."""
+        return sum((layer.weight**2).sum((1, 2)) for layer in self.layers)
