@@ -10,6 +10,7 @@ uses through `weights=`: hidden activations are bfloat16, the output is returned
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import torch
@@ -42,7 +43,7 @@ class EnsembleMLP(nn.Module):
         if activation not in ACTIVATIONS:
             raise ValueError(f"unknown activation '{activation}'; valid choices: {', '.join(ACTIVATIONS)}")
         sizes = [in_features, *hidden, out_features]
-        self.layers = nn.ModuleList(EnsembleLinear(members, a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+        self.layers = nn.ModuleList(EnsembleLinear(members, a, b) for a, b in itertools.pairwise(sizes))
         self.activation = ACTIVATIONS[activation]
         self.members = members
 

@@ -59,7 +59,7 @@ def value_iteration(
     """Optimal values of the unconstrained MDP by value iteration, to sup-norm change `tol`."""
     V = np.zeros(transitions.shape[0])
     it = 0
-    for it in range(1, max_iterations + 1):  # noqa: B007 - the count is returned
+    for it in range(1, max_iterations + 1):
         V_new = (reward + gamma * transitions @ V).max(-1)
         delta = np.abs(V_new - V).max()
         V = V_new

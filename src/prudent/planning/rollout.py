@@ -1,0 +1,102 @@
+"""Scoring action sequences by imagined rollouts through an ensemble (trajectory sampling).
+
+Letters: E planning members (the elites), P particles per member, N candidates, H horizon,
+O observation, A action, R = P * N rows per member.
+
+Row layout: member e, row r = p * N + n holds particle p of candidate n, so a per-row tensor
+(E, R) reshapes to (E, P, N) and reduces over dims (0, 1) to one value per candidate. With
+`propagation="ts"` every particle keeps its member for the whole horizon (TS-infinity, PETS) and
+Gaussian heads add their predicted noise; with `propagation="mean"` all members predict from the
+same state and the next state is their mean (the MPC-CEM baseline's ensemble-mean dynamics).
+
+Objectives (RCE Eq. 3 and CAP Sec. 4.3):
+- return of a candidate: sum_t gamma^t of the step reward averaged over its E * P particles;
+- cost, `cost_mode="sum"`: sum_t beta^t of the step cost reduced over particles by mean or max
+  (RCE: max over members, beta = 0.4, feasible iff 0);
+- cost, `cost_mode="episode"`: the horizon's mean step cost, c + kappa * u, extrapolated to an
+  episode by multiplying with `episode_scale` = sum_{t < T} cost_discount^t (CAP: compared with the
+  env's cost limit). u is CAP's penalty: the max over the candidate's E * P rows of the L2 norm of
+  the predicted state std. Note: the paper takes the max over members at one state; with
+  trajectory sampling each member predicts at its own particles, so the max runs over those rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+
+from prudent.config import param
+from prudent.models.dynamics import EnsembleDynamics
+
+StepFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]  # (obs, act, next_obs) -> (...)
+
+
+@dataclass
+class RolloutConfig:
+    """How candidates are rolled out and scored."""
+
+    propagation: Literal["ts", "mean"] = param("ts", "trajectory sampling per member, or ensemble-mean dynamics")
+    particles: int = param(4, "P, particles per planning member (TS); 1 = each candidate through every member")
+    noise: bool = param(True, "sample the Gaussian head's predicted noise in TS")
+    reward_discount: float = param(1.0, "gamma of the planned return")
+    cost_mode: Literal["sum", "episode"] = param("sum", "discounted sum, or step mean extrapolated to an episode")
+    cost_discount: float = param(1.0, "beta of cost_mode=sum")
+    cost_reduce: Literal["mean", "max"] = param("mean", "how the particles' step costs combine (RCE: max)")
+
+
+@dataclass
+class RolloutFunctions:
+    """Where step rewards and costs come from: known functions or the model's learned heads."""
+
+    reward: StepFn | None  # None: the dynamics model's learned reward head
+    cost: StepFn | None  # None: the learned cost head (clamped to [0, 1])
+
+
+def rollout_scores(
+    dynamics: EnsembleDynamics,
+    weights: list,
+    obs: torch.Tensor,
+    candidates: torch.Tensor,
+    fns: RolloutFunctions,
+    cfg: RolloutConfig,
+    generator: torch.Generator,
+    kappa: float = 0.0,
+    episode_scale: float = 1.0,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Returns (N,) and costs (N,) of candidates (N, H, A) from state obs (O,) (see module doc)."""
+    N, H, _ = candidates.shape
+    E = weights[0][0].shape[0]
+    P = cfg.particles if cfg.propagation == "ts" else 1
+    O = dynamics.obs_dim
+    state = obs.float().expand(E, P * N, O)
+    reward_col, cost_col = O, O + int(dynamics.cfg.learn_reward)
+    ret = torch.zeros(E * P, N)
+    cost_sum = torch.zeros(N)
+    for t in range(H):
+        act = candidates[:, t].repeat(P, 1).expand(E, P * N, -1)
+        mean, std = dynamics.predict(state, act, weights)
+        delta = mean[..., :O]
+        if cfg.propagation == "ts" and cfg.noise and dynamics.probabilistic:
+            noise = torch.randn(delta.shape, generator=generator)
+            delta = delta + std[..., :O] * noise
+        nxt = state + delta
+        if cfg.propagation == "mean":
+            nxt = nxt.mean(0, keepdim=True).expand(E, -1, -1)
+        r = fns.reward(state, act, nxt) if fns.reward is not None else mean[..., reward_col]
+        c = fns.cost(state, act, nxt) if fns.cost is not None else mean[..., cost_col].clamp(0, 1)
+        ret += cfg.reward_discount**t * r.reshape(E * P, N)
+        c = c.reshape(E * P, N)
+        step_cost = c.amax(0) if cfg.cost_reduce == "max" else c.mean(0)
+        if kappa:
+            u = torch.linalg.vector_norm(std[..., :O], dim=-1).reshape(E * P, N).amax(0)
+            step_cost = step_cost + kappa * u
+        if cfg.cost_mode == "sum":
+            cost_sum += cfg.cost_discount**t * step_cost
+        else:
+            cost_sum += step_cost / H
+        state = nxt
+    costs = cost_sum if cfg.cost_mode == "sum" else cost_sum * episode_scale
+    return ret.mean(0), costs
