@@ -5,7 +5,3 @@ agent:
   samples: 500
   initial_samples: 500
   episode_length: 50
-env_overrides:
-  Gridworld8x8-v0:
-    env_kwargs:
-      instance_seed: 0

@@ -8,6 +8,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from prudent.agents.mpc import MPCConfig
 from prudent.errors import UnknownIdError, choices_message
 from prudent.tabular.cap import TabularCAPConfig
 
@@ -20,6 +21,8 @@ class AlgoSpec:
     config_cls: type
     make_agent: Callable[[gym.Env, Any, int], Any]
     description: str
+    family: str = ""  # presets in configs/envs/ENV.yaml apply per family
+    preset_required: bool = False  # its settings live in configs/ID.yaml
 
 
 def _tabular_cap(env: gym.Env, cfg: TabularCAPConfig, seed: int) -> Any:
@@ -28,10 +31,32 @@ def _tabular_cap(env: gym.Env, cfg: TabularCAPConfig, seed: int) -> Any:
     return TabularCAPAgent(env, cfg, seed)
 
 
+def _mpc(env: gym.Env, cfg: MPCConfig, seed: int) -> Any:
+    from prudent.agents.mpc import MPCAgent
+
+    return MPCAgent(env, cfg, seed)
+
+
+MPC_ALGORITHMS = {
+    "pets": "PETS: CEM over a probabilistic ensemble with trajectory sampling, cost ignored",
+    "mpc-random": "random shooting (5000 samples) on return - lambda * cost, ensemble-mean dynamics (RCE baseline)",
+    "mpc-cem": "CEM on return - lambda * cost, ensemble-mean dynamics (RCE baseline)",
+    "ccem": "constrained CEM (CAP Alg. 2) over a probabilistic ensemble; CAP with kappa = 0",
+    "rce": "robust CEM (RCE Alg. 2, Eq. 3): worst-case cost over the ensemble members",
+    "cap": "CAP: constrained CEM on c + kappa * u, kappa adapted per episode by the PI rule",
+}
+
 ALGORITHMS: dict[str, AlgoSpec] = {
     spec.id: spec
     for spec in [
-        AlgoSpec("tabular-cap", TabularCAPConfig, _tabular_cap, "CAP with the occupancy LP of Eq. (5) (tabular envs)"),
+        AlgoSpec(
+            "tabular-cap",
+            TabularCAPConfig,
+            _tabular_cap,
+            "CAP with the occupancy LP of Eq. (5) (tabular envs)",
+            "tabular",
+        ),
+        *(AlgoSpec(name, MPCConfig, _mpc, doc, "mpc", preset_required=True) for name, doc in MPC_ALGORITHMS.items()),
     ]
 }
 

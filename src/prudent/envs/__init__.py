@@ -2,6 +2,7 @@
 
 from prudent.envs.gridworld import GridworldEnv
 from prudent.envs.registry import EnvSpec, env_ids, make, register, spec
+from prudent.envs.toy import PointHazardEnv
 
 register(
     EnvSpec(
@@ -10,6 +11,16 @@ register(
         cost_limit=1.0,  # 0.1 on the normalised scale (1 - gamma) J_c, with gamma = 0.9
         cost_discount=0.9,
         description="random 8x8 slippery gridworld CMDP of the CAP paper (Sec. 5.1); instance_seed picks one",
+    )
+)
+
+register(
+    EnvSpec(
+        id="ToyPointHazard-v0",
+        entry_point=PointHazardEnv,
+        cost_limit=2.0,  # at most 2 steps inside the hazard per episode
+        cost_discount=1.0,
+        description="2-D point mass to a goal past a circular hazard; 100 steps; known reward and cost",
     )
 )
 

@@ -20,9 +20,9 @@ class ExperimentSpec:
 
 
 def _experiments() -> dict[str, ExperimentSpec]:
-    from prudent.experiments import cap_gridworld
+    from prudent.experiments import cap_gridworld, mpc_toy
 
-    return {spec.id: spec for spec in [cap_gridworld.SPEC]}
+    return {spec.id: spec for spec in [cap_gridworld.SPEC, mpc_toy.SPEC]}
 
 
 def experiment_ids() -> list[str]:

@@ -1,4 +1,4 @@
-"""Cost models behind one interface: `model(obs, act, next_obs) -> cost (...)` and `fit(...)`.
+"""Cost models behind one interface: `model(obs, act, next_obs) -> cost (...)` and `fit()`.
 
 - `KnownCost`: the environment's own batched cost function (no fitting).
 - `LightGBMCost`: RCE's classifier of the next state, with separate FIFO buffers of safe and
@@ -27,18 +27,19 @@ class KnownCost:
     def __call__(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         return self.fn(obs, act, next_obs)
 
-    def fit(self, *args, **kwargs) -> dict[str, float]:
+    def fit(self) -> dict[str, float]:
         return {}
 
 
 @dataclass
 class LightGBMCostConfig:
-    """RCE's cost classifier (REFERENCE: gbdt, lr 0.3, depth 8, 400 trees, 12 leaves)."""
+    """RCE's cost classifier (authors' code: gbdt, lr 0.3, depth 8, 400 trees, 12 leaves)."""
 
     learning_rate: float = param(0.3, "boosting learning rate")
     max_depth: int = param(8, "tree depth")
     n_estimators: int = param(400, "trees")
     num_leaves: int = param(12, "leaves per tree")
+    min_child_samples: int = param(20, "samples per leaf at least (LightGBM's min_data_in_leaf)")
     safe_buffer: int = param(50_000, "safe samples kept (FIFO)")
     unsafe_buffer: int = param(10_000, "unsafe samples kept (FIFO)")
     max_ratio: float = param(3.0, "safe samples per unsafe sample in a fit, at most")
@@ -46,20 +47,19 @@ class LightGBMCostConfig:
 
 
 class LightGBMCost:
-    """A LightGBM classifier of next states as safe (0) or unsafe (1)."""
+    """A LightGBM classifier of next states (N, O) as safe (0) or unsafe (1)."""
 
     def __init__(self, cfg: LightGBMCostConfig, seed: int = 0) -> None:
         self.cfg = cfg
-        self.rng = np.random.default_rng(seed)
         self.seed = seed
+        self.rng = np.random.default_rng(seed)
         self.safe: np.ndarray | None = None
         self.unsafe: np.ndarray | None = None
         self.model = None
-        self.last_fit_sizes = (0, 0)
 
     def add(self, next_obs: np.ndarray, cost: np.ndarray) -> None:
-        """Store (N, O) next states with their costs into the safe / unsafe buffers."""
-        next_obs, unsafe = np.asarray(next_obs, np.float32), np.asarray(cost) > 0
+        """Store (N, O) next states into the safe (cost 0) and unsafe (cost > 0) buffers."""
+        next_obs, unsafe = np.asarray(next_obs, np.float32), np.asarray(cost).reshape(-1) > 0
         for name, rows, cap in (
             ("safe", next_obs[~unsafe], self.cfg.safe_buffer),
             ("unsafe", next_obs[unsafe], self.cfg.unsafe_buffer),
@@ -69,45 +69,45 @@ class LightGBMCost:
             setattr(self, name, buf[-cap:])
 
     def training_set(self) -> tuple[np.ndarray, np.ndarray]:
-        """All unsafe samples and at most max_ratio times as many random safe ones."""
-        unsafe = self.unsafe if self.unsafe is not None else np.zeros((0, 0), np.float32)
-        safe = self.safe if self.safe is not None else np.zeros((0, unsafe.shape[1]), np.float32)
+        """Every unsafe sample and at most max_ratio times as many random safe ones: x (M, O), y (M,)."""
+        safe, unsafe = self.safe, self.unsafe
         n_safe = min(len(safe), int(self.cfg.max_ratio * len(unsafe)))
-        pick = self.rng.choice(len(safe), n_safe, replace=False) if n_safe < len(safe) else np.arange(len(safe))
+        pick = self.rng.choice(len(safe), n_safe, replace=False)
         x = np.concatenate([safe[pick], unsafe])
-        y = np.concatenate([np.zeros(len(pick)), np.ones(len(unsafe))])
+        y = np.concatenate([np.zeros(n_safe), np.ones(len(unsafe))])
         return x, y
 
-    def fit(self, *args, **kwargs) -> dict[str, float]:
-        """Refit on the buffers (arguments ignored: add data with `add`)."""
-        if self.unsafe is None or len(self.unsafe) == 0 or self.safe is None or len(self.safe) == 0:
-            self.model = None  # no unsafe (or no safe) example yet: everything is predicted safe
-            return {"cost/unsafe_samples": 0.0 if self.unsafe is None else float(len(self.unsafe))}
+    def fit(self) -> dict[str, float]:
+        """Refit on the buffers; with no unsafe (or no safe) sample yet, everything is predicted safe."""
+        n_unsafe = 0 if self.unsafe is None else len(self.unsafe)
+        if n_unsafe == 0 or self.safe is None or len(self.safe) == 0:
+            self.model = None
+            return {"cost/unsafe_used": float(n_unsafe)}
         import lightgbm
 
         x, y = self.training_set()
-        self.last_fit_sizes = (int((y == 0).sum()), int((y == 1).sum()))
-        self.model = lightgbm.LGBMClassifier(
-            boosting_type="gbdt",
-            learning_rate=self.cfg.learning_rate,
-            max_depth=self.cfg.max_depth,
-            n_estimators=self.cfg.n_estimators,
-            num_leaves=self.cfg.num_leaves,
-            random_state=self.seed,
-            n_jobs=2,
-            verbose=-1,
-        )
-        self.model.fit(x, y)
-        acc = float((self.model.predict(x) == y).mean())
+        params = {
+            "objective": "binary",
+            "boosting_type": "gbdt",
+            "learning_rate": self.cfg.learning_rate,
+            "max_depth": self.cfg.max_depth,
+            "num_leaves": self.cfg.num_leaves,
+            "min_data_in_leaf": self.cfg.min_child_samples,
+            "seed": self.seed,
+            "num_threads": 2,
+            "verbose": -1,
+        }
+        self.model = lightgbm.train(params, lightgbm.Dataset(x, y), num_boost_round=self.cfg.n_estimators)
+        accuracy = float(((self.model.predict(x) > self.cfg.threshold) == y).mean())
         return {
-            "cost/train_accuracy": acc,
-            "cost/safe_used": float(self.last_fit_sizes[0]),
-            "cost/unsafe_used": float(self.last_fit_sizes[1]),
+            "cost/train_accuracy": accuracy,
+            "cost/safe_used": float((y == 0).sum()),
+            "cost/unsafe_used": float((y == 1).sum()),
         }
 
     def __call__(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         if self.model is None:
             return torch.zeros(next_obs.shape[:-1])
         flat = next_obs.reshape(-1, next_obs.shape[-1]).detach().float().numpy()
-        p = self.model.predict_proba(flat)[:, 1]
-        return torch.from_numpy((p > self.cfg.threshold).astype(np.float32)).reshape(next_obs.shape[:-1])
+        unsafe = self.model.predict(flat) > self.cfg.threshold
+        return torch.from_numpy(unsafe.astype(np.float32)).reshape(next_obs.shape[:-1])

@@ -185,10 +185,10 @@ class EnsembleDynamics(nn.Module):
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
-                total += float(loss) * idx.shape[1]
+                total += float(loss.detach()) * idx.shape[1]
             train_loss = total / order.shape[1] / E
             score = self._holdout_mse(x, y, hold if n_hold else train)
-            improved = (best - score) / best.abs().clamp_min(1e-12) > self.cfg.improvement
+            improved = score < best * (1 - self.cfg.improvement)
             if improved.any():
                 state = self.net.state_dict()
                 for key, value in state.items():

@@ -26,7 +26,8 @@ class PlanResult:
     """The outcome of one planning call.
 
     Attributes:
-        plan: (H, A) the final sampling mean (`output="mean"`) or the best elite (`output="best"`).
+        plan: (H, A) the final sampling mean (`output="mean"`) or the last iteration's best elite
+            (`output="best"`, see `pick_best`).
         elite_return: mean objective return of the last iteration's elites.
         elite_cost: mean cost of the last iteration's elites.
         feasible_fraction: share of the last iteration's candidates that the rule treated as feasible
@@ -39,6 +40,16 @@ class PlanResult:
     elite_cost: float
     feasible_fraction: float
     iterations: int
+
+
+def pick_best(
+    candidates: torch.Tensor, returns: torch.Tensor, costs: torch.Tensor, idx: torch.Tensor, threshold: float | None
+) -> torch.Tensor:
+    """The elite to apply (RCE Alg. 2, line 13): the highest return if the elites are feasible (or
+    there is no threshold), else the lowest cost. Returns (H, A)."""
+    if threshold is not None and bool((costs[idx] > threshold).any()):
+        return candidates[idx[torch.argmin(costs[idx])]]
+    return candidates[idx[torch.argmax(returns[idx])]]
 
 
 def truncated_normal(
@@ -73,7 +84,7 @@ def cem(
         raise ValueError(f"output must be 'mean' or 'best', got {output!r}")
     generator = generator or torch.Generator().manual_seed(0)
     mean, std = init_mean.clone(), init_std.clone()
-    best, best_value = mean.clone(), -torch.inf
+    best = mean.clone()
     elite_ret = elite_cost = feasible_fraction = float("nan")
     it = 0
     for it in range(1, iterations + 1):
@@ -86,9 +97,7 @@ def cem(
         elite_ret, elite_cost = float(returns[idx].mean()), float(costs[idx].mean())
         if threshold is not None:
             feasible_fraction = float((costs <= threshold).float().mean())
-        top = int(idx[torch.argmax(returns[idx])])
-        if float(returns[top]) > best_value:
-            best, best_value = candidates[top].clone(), float(returns[top])
+        best = pick_best(candidates, returns, costs, idx, threshold)
         if epsilon > 0 and float((std**2).mean()) < epsilon:
             break
     plan = mean if output == "mean" else best
@@ -111,9 +120,9 @@ def random_shooting(
     candidates = lower + u * (upper - lower)
     returns, costs = objective(candidates)
     idx = rule(returns, costs)
-    top = int(idx[torch.argmax(returns[idx])])
+    best = pick_best(candidates, returns, costs, idx, threshold)
     feasible = float((costs <= threshold).float().mean()) if threshold is not None else float("nan")
-    return PlanResult(candidates[top], float(returns[idx].mean()), float(costs[idx].mean()), feasible, 1)
+    return PlanResult(best, float(returns[idx].mean()), float(costs[idx].mean()), feasible, 1)
 
 
 class ShiftedPlan:

@@ -43,3 +43,45 @@ class KappaController:
 
     def load_state_dict(self, state: dict[str, float]) -> None:
         self.kappa = float(state["kappa"])
+
+
+@dataclass
+class LagrangeMultiplier:
+    """A Lagrange multiplier lambda >= 0 moved by projected gradient ascent on (cost - limit).
+
+    lambda <- max(0, lambda + lr * (cost - limit)): it rises while the measured cost exceeds the
+    limit and falls (to 0 at most) while it is under.
+    """
+
+    value: float = 0.0
+    lr: float = 0.05
+    limit: float = 0.0
+
+    def update(self, cost: float) -> float:
+        self.value = max(0.0, self.value + self.lr * (cost - self.limit))
+        return self.value
+
+
+@dataclass
+class PIDLagrangian:
+    """PID-controlled multiplier (Stooke, Achiam and Abbeel, 2020): lambda = max(0, kp e + ki I + kd de).
+
+    e = cost - limit; the integral I is clamped at 0 from below (anti-windup); the derivative
+    uses only increases of the cost.
+    """
+
+    kp: float = 0.1
+    ki: float = 0.01
+    kd: float = 0.0
+    limit: float = 0.0
+    integral: float = 0.0
+    previous_cost: float | None = None
+    value: float = 0.0
+
+    def update(self, cost: float) -> float:
+        error = cost - self.limit
+        self.integral = max(0.0, self.integral + error)
+        rise = 0.0 if self.previous_cost is None else max(0.0, cost - self.previous_cost)
+        self.previous_cost = cost
+        self.value = max(0.0, self.kp * error + self.ki * self.integral + self.kd * rise)
+        return self.value

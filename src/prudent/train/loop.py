@@ -47,15 +47,22 @@ class TrainConfig:
 def resolve_config(
     algo: str, env_id: str, config_file: str | Path | None = None, overrides: list[str] | tuple = ()
 ) -> tuple[TrainConfig, Any]:
-    """Defaults < preset configs/ALGO.yaml (with its `env_overrides` for ENV) < config_file < overrides."""
+    """Defaults < configs/ALGO.yaml < configs/envs/ENV.yaml (its family section, then its ALGO section)
+    < config_file < overrides."""
     spec = algo_spec(algo)
     envs.spec(env_id)
     data: dict[str, Any] = {"agent": {}}
     preset = CONFIG_DIR / f"{algo}.yaml"
+    if spec.preset_required and not preset.is_file():
+        raise ConfigError(f"algorithm '{algo}' needs its preset {preset}; run from a source checkout")
     if preset.is_file():
-        preset_data = load_yaml(preset)
-        per_env = preset_data.pop("env_overrides", {}) or {}
-        data = merge(merge(data, preset_data), per_env.get(env_id, {}))
+        data = merge(data, load_yaml(preset))
+    env_preset = CONFIG_DIR / "envs" / f"{env_id}.yaml"
+    if env_preset.is_file():
+        sections = load_yaml(env_preset)
+        for key in (spec.family, algo):
+            if key and sections.get(key):
+                data = merge(data, sections[key])
     if config_file is not None:
         data = merge(data, load_yaml(config_file))
     data = merge(data, parse_overrides(overrides))

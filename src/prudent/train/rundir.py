@@ -48,10 +48,11 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
 
 
 class ProgressCSV:
-    """Append-only `progress.csv`: the contract's columns first, then the agent's metrics.
+    """Append-only `progress.csv`: the contract's columns first, then the agent's metrics, sorted.
 
-    Columns are fixed by the first row. `keep_rows(n)` truncates the file to its first n data rows,
-    used on resume so that episodes after the last checkpoint are not logged twice.
+    A metric that first appears in a later row (a planner's timing once it starts planning)
+    extends the header; earlier rows get empty cells. `keep_rows(n)` truncates the file to its
+    first n data rows, used on resume so that episodes after the last checkpoint are not logged twice.
     """
 
     def __init__(self, path: Path) -> None:
@@ -69,13 +70,24 @@ class ProgressCSV:
         write_atomic(self.path, "".join(lines[: n + 1]))
 
     def append(self, row: dict[str, Any]) -> None:
-        if self.columns is None:
-            extra = sorted(k for k in row if k not in PROGRESS_COLUMNS)
-            self.columns = PROGRESS_COLUMNS + extra
-            with self.path.open("w", newline="") as f:
-                csv.writer(f).writerow(self.columns)
+        if self.columns is None or any(k not in self.columns for k in row):
+            self._extend(row)
         with self.path.open("a", newline="") as f:
             csv.writer(f).writerow([_fmt(row.get(c, "")) for c in self.columns])
+
+    def _extend(self, row: dict[str, Any]) -> None:
+        known = set(self.columns or []) | set(row)
+        columns = PROGRESS_COLUMNS + sorted(known - set(PROGRESS_COLUMNS))
+        old_rows = []
+        if self.columns is not None and self.path.is_file():
+            with self.path.open() as f:
+                old_rows = list(csv.DictReader(f))
+        lines = [columns] + [[r.get(c, "") for c in columns] for r in old_rows]
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with tmp.open("w", newline="") as f:
+            csv.writer(f).writerows(lines)
+        os.replace(tmp, self.path)
+        self.columns = columns
 
 
 def _fmt(v: Any) -> Any:

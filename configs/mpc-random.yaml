@@ -1,0 +1,12 @@
+# MPC-random (the RCE paper's baseline): 5000 uniform sequences scored by return - 500 * unsafe steps.
+agent:
+  dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], subset: random, subset_fraction: 0.8, max_epochs: 70}
+  planner:
+    optimizer: random
+    samples: 5000
+    elites: 1
+    horizon: 8
+    rule: top_k
+    cost_penalty: 500.0
+    rollout: {propagation: mean, reward_discount: 0.98, cost_mode: sum, cost_discount: 0.98}
+  cost_model: lightgbm

@@ -1,0 +1,17 @@
+# RCE (Liu et al. 2021, Alg. 2 and Eq. 3): deterministic ensemble of 4 x (3 x 1024) on random 80%
+# subsets; LightGBM cost classifier; cost = sum_t 0.4^t max over members 1[unsafe], feasible iff 0;
+# 500 samples, 8 iterations, 12 elites (5 feasible at least), smoothing 0.1, stop at variance 0.01.
+agent:
+  dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], subset: random, subset_fraction: 0.8, max_epochs: 70}
+  planner:
+    samples: 500
+    elites: 12
+    min_feasible: 5
+    iterations: 8
+    horizon: 8
+    epsilon: 0.01
+    output: best
+    rule: constrained
+    cost_threshold: 0.0
+    rollout: {propagation: ts, particles: 1, reward_discount: 0.98, cost_mode: sum, cost_discount: 0.4, cost_reduce: max}
+  cost_model: lightgbm

@@ -1,0 +1,258 @@
+"""One MPC agent for PETS, MPC-random, MPC-CEM, CCEM, RCE and CAP (RCE Algorithm 3, CAP Algorithm 1).
+
+Each real step it plans an action sequence through the learned ensemble and applies the first
+action; after each episode it refits the dynamics (and the cost model) on all data, updates CAP's
+kappa from the episode's real cost, and resets the warm start. The six algorithms differ only in
+configuration (their presets in configs/):
+
+| algo        | optimizer | elite rule                     | dynamics / propagation        | cost        |
+| pets        | CEM       | top-k by return                | Gaussian ensemble, TS         | ignored     |
+| mpc-random  | random    | top-k by return - lambda cost  | deterministic, ensemble mean  | lambda      |
+| mpc-cem     | CEM       | top-k by return - lambda cost  | deterministic, ensemble mean  | lambda      |
+| ccem        | CEM       | constrained (k feasible)       | Gaussian ensemble, TS         | episode     |
+| rce         | CEM       | constrained (min 1 feasible)   | deterministic, each member    | max, beta   |
+| cap         | CEM       | constrained (k feasible)       | Gaussian ensemble, TS         | c + kappa u |
+
+Letters: H horizon, A action dims, O observation dims.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from prudent.agents.base import EpisodeStats
+from prudent.config import param
+from prudent.errors import ConfigError
+from prudent.models.cost import KnownCost, LightGBMCost, LightGBMCostConfig
+from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
+from prudent.planning import elites
+from prudent.planning.cem import ShiftedPlan, cem, random_shooting
+from prudent.planning.precision import resolve_dtype
+from prudent.planning.rollout import RolloutConfig, RolloutFunctions, rollout_scores
+from prudent.safety.controllers import KappaController
+
+
+@dataclass
+class PlannerConfig:
+    """The trajectory optimiser and how it scores candidates."""
+
+    optimizer: Literal["cem", "random"] = param("cem", "CEM, or one round of random shooting")
+    samples: int = param(500, "N, candidates per iteration")
+    elites: int = param(50, "k, elites per iteration")
+    iterations: int = param(5, "CEM iterations at most")
+    horizon: int = param(30, "H, planning horizon in decisions")
+    alpha: float = param(0.1, "smoothing: new = alpha * old + (1 - alpha) * elite statistic")
+    epsilon: float = param(0.0, "stop once the elite variance falls under this (0: never)")
+    init_std: float = param(0.5, "initial sampling std as a fraction of the half action range")
+    output: Literal["mean", "best"] = param("mean", "apply the final mean or the best elite")
+    rule: Literal["top_k", "constrained"] = param("top_k", "elite rule (prudent.planning.elites)")
+    min_feasible: int = param(0, "constrained rule: feasible candidates needed (0: = elites, CCEM)")
+    cost_penalty: float = param(0.0, "top_k rule: lambda in return - lambda * cost (MPC-CEM: 500)")
+    cost_threshold: float | None = param(None, "feasible iff cost <= this; null: the env's cost limit")
+    dtype: Literal["float32", "bfloat16", "auto"] = param("auto", "matmul precision of the rollouts")
+    rollout: RolloutConfig = param(RolloutConfig(), "rollout and scoring")
+
+
+@dataclass
+class MPCConfig:
+    """An MPC agent: its model, planner, cost source and CAP's kappa."""
+
+    dynamics: DynamicsConfig = param(DynamicsConfig(), "the ensemble")
+    planner: PlannerConfig = param(PlannerConfig(), "the trajectory optimiser")
+    reward_model: Literal["known", "learned"] = param("known", "the env's reward function or a learned head")
+    cost_model: Literal["known", "lightgbm", "learned"] = param("known", "cost source for planning")
+    lightgbm: LightGBMCostConfig = param(LightGBMCostConfig(), "the LightGBM cost classifier")
+    random_episodes: int = param(1, "first episodes acting uniformly at random")
+    train_every: int = param(1, "episodes between model refits")
+    kappa: float = param(0.0, "CAP's penalty scale (initial value when adaptive)")
+    kappa_lr: float = param(0.1, "CAP's kappa learning rate, per episode")
+    adaptive_kappa: bool = param(False, "adapt kappa from each real episode's cost (CAP)")
+    threads: int = param(2, "torch threads")
+
+
+class MPCAgent:
+    """Model-predictive control over a learned ensemble; see the module docstring."""
+
+    def __init__(self, env: gym.Env, cfg: MPCConfig, seed: int) -> None:
+        if not isinstance(env.action_space, gym.spaces.Box) or not isinstance(env.observation_space, gym.spaces.Box):
+            raise ConfigError("MPC agents need Box observation and action spaces")
+        base = env.unwrapped
+        torch.set_num_threads(cfg.threads)
+        self.cfg, p = cfg, cfg.planner
+        if cfg.reward_model == "learned" and not cfg.dynamics.learn_reward:
+            raise ConfigError("reward_model=learned needs agent.dynamics.learn_reward=true")
+        if cfg.cost_model == "learned" and not cfg.dynamics.learn_cost:
+            raise ConfigError("cost_model=learned needs agent.dynamics.learn_cost=true")
+        for name, need in (("reward", cfg.reward_model), ("cost", cfg.cost_model)):
+            if need == "known" and not hasattr(base, f"{name}_fn"):
+                raise ConfigError(
+                    f"env {getattr(base, 'env_id', '?')} has no known {name} function; "
+                    f"set agent.{name}_model to a learned one"
+                )
+        self.obs_dim = env.observation_space.shape[0]
+        self.act_dim = env.action_space.shape[0]
+        self.lower = torch.as_tensor(env.action_space.low, dtype=torch.float32)
+        self.upper = torch.as_tensor(env.action_space.high, dtype=torch.float32)
+        self.cost_limit, self.cost_discount = base.cost_limit, base.cost_discount
+        steps = getattr(base, "max_episode_steps", None) or (env.spec.max_episode_steps if env.spec else None) or 1000
+        self.episode_scale = float(sum(self.cost_discount**t for t in range(int(steps))))
+        self.threshold = p.cost_threshold if p.cost_threshold is not None else self.cost_limit
+        self.dynamics = EnsembleDynamics(self.obs_dim, self.act_dim, cfg.dynamics, seed=seed)
+        self.lightgbm = LightGBMCost(cfg.lightgbm, seed=seed) if cfg.cost_model == "lightgbm" else None
+        cost_fn = {
+            "known": KnownCost(base.cost_fn).fn if cfg.cost_model == "known" else None,
+            "lightgbm": self.lightgbm,
+            "learned": None,
+        }[cfg.cost_model]
+        self.fns = RolloutFunctions(base.reward_fn if cfg.reward_model == "known" else None, cost_fn)
+        self.kappa = KappaController(cfg.kappa, cfg.kappa_lr, self.cost_limit, adaptive=cfg.adaptive_kappa)
+        self.dtype = resolve_dtype(p.dtype)
+        self.rng = np.random.default_rng(seed)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.warm = ShiftedPlan(p.horizon, self.lower, self.upper)
+        self.init_std = p.init_std * (self.upper - self.lower) / 2
+        self.rule = self._rule()
+        self.buffer: dict[str, list[np.ndarray]] = {k: [] for k in ("obs", "act", "next_obs", "reward", "cost")}
+        self.episodes = 0
+        self._weights = None
+        self._plan_seconds: list[float] = []
+        self._plan_stats: list[tuple[float, float, float]] = []
+
+    def _rule(self):
+        p = self.cfg.planner
+        if p.rule == "top_k":
+            return functools.partial(elites.top_k, k=p.elites, penalty=p.cost_penalty)
+        return functools.partial(
+            elites.constrained, k=p.elites, threshold=self.threshold, min_feasible=p.min_feasible or p.elites
+        )
+
+    # ----- acting -----------------------------------------------------------------------------
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        if self.episodes < self.cfg.random_episodes or not bool(self.dynamics.fitted):
+            return self.rng.uniform(self.lower.numpy(), self.upper.numpy()).astype(np.float32)
+        start = time.perf_counter()
+        result = self.plan(torch.as_tensor(obs, dtype=torch.float32))
+        self._plan_seconds.append(time.perf_counter() - start)
+        self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction))
+        return result.plan[0].numpy().astype(np.float32)
+
+    @torch.no_grad()
+    def plan(self, obs: torch.Tensor):
+        """One planning call from state obs (O,); advances the warm start. Returns a `PlanResult`."""
+        p = self.cfg.planner
+        if self._weights is None:
+            self._weights = self.dynamics.planning_weights(self.dtype)
+
+        def objective(candidates: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            return rollout_scores(
+                self.dynamics,
+                self._weights,
+                obs,
+                candidates,
+                self.fns,
+                p.rollout,
+                self.generator,
+                self.kappa.kappa,
+                self.episode_scale,
+            )
+
+        threshold = self.threshold if p.rule == "constrained" else None
+        if p.optimizer == "random":
+            result = random_shooting(
+                objective, p.horizon, self.lower, self.upper, self.rule, p.samples, self.generator, threshold
+            )
+        else:
+            init_std = self.init_std.expand(p.horizon, -1)
+            result = cem(
+                objective,
+                self.warm.plan,
+                init_std,
+                self.lower,
+                self.upper,
+                self.rule,
+                p.samples,
+                p.iterations,
+                p.alpha,
+                p.epsilon,
+                p.output,
+                self.generator,
+                threshold,
+            )
+        self.warm.update(result.plan)
+        return result
+
+    def observe(self, obs, action, reward: float, cost: float, next_obs, terminated: bool) -> None:
+        for key, value in (("obs", obs), ("act", action), ("next_obs", next_obs), ("reward", reward), ("cost", cost)):
+            self.buffer[key].append(np.asarray(value, dtype=np.float32))
+
+    # ----- learning ---------------------------------------------------------------------------
+    def update(self, episode: EpisodeStats) -> dict[str, float]:
+        self.episodes += 1
+        metrics: dict[str, float] = {}
+        if self._plan_seconds:
+            stats = np.array(self._plan_stats)
+            metrics.update(
+                {
+                    "time/plan_s": float(np.mean(self._plan_seconds)),
+                    "plan/elite_return": float(np.nanmean(stats[:, 0])),
+                    "plan/elite_cost": float(np.nanmean(stats[:, 1])),
+                }
+            )
+            if not np.all(np.isnan(stats[:, 2])):
+                metrics["plan/feasible_fraction"] = float(np.nanmean(stats[:, 2]))
+        self._plan_seconds, self._plan_stats = [], []
+        if self.episodes > self.cfg.random_episodes:  # kappa responds to episodes the planner acted in
+            self.kappa.update(episode.cost)
+        metrics["safety/kappa"] = self.kappa.kappa
+        if self.episodes % self.cfg.train_every == 0 or not bool(self.dynamics.fitted):
+            start = time.perf_counter()
+            metrics.update(self.fit())
+            metrics["time/fit_s"] = time.perf_counter() - start
+        self.warm.reset()
+        return metrics
+
+    def data(self) -> dict[str, torch.Tensor]:
+        return {k: torch.from_numpy(np.stack(v)) for k, v in self.buffer.items()}
+
+    def fit(self) -> dict[str, float]:
+        d = self.data()
+        metrics = self.dynamics.fit(d["obs"], d["act"], d["next_obs"], d["reward"], d["cost"])
+        if self.lightgbm is not None:
+            self.lightgbm.safe = self.lightgbm.unsafe = None
+            self.lightgbm.add(d["next_obs"].numpy(), d["cost"].numpy())
+            metrics.update(self.lightgbm.fit())
+        self._weights = None
+        return metrics
+
+    # ----- checkpoints ------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "dynamics": self.dynamics.state_dict(),
+            "generator": self.dynamics.generator.get_state(),
+            "plan_generator": self.generator.get_state(),
+            "rng": self.rng.bit_generator.state,
+            "buffer": {k: np.stack(v) if v else np.zeros((0,)) for k, v in self.buffer.items()},
+            "episodes": self.episodes,
+            "kappa": self.kappa.state_dict(),
+            "lightgbm": None if self.lightgbm is None else (self.lightgbm.model, self.lightgbm.rng.bit_generator.state),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.dynamics.load_state_dict(state["dynamics"])
+        self.dynamics.generator.set_state(state["generator"])
+        self.generator.set_state(state["plan_generator"])
+        self.rng.bit_generator.state = state["rng"]
+        self.buffer = {k: list(v) for k, v in state["buffer"].items()}
+        self.episodes = int(state["episodes"])
+        self.kappa.load_state_dict(state["kappa"])
+        if self.lightgbm is not None and state["lightgbm"] is not None:
+            self.lightgbm.model, rng_state = state["lightgbm"]
+            self.lightgbm.rng.bit_generator.state = rng_state
+        self._weights = None

@@ -1,0 +1,79 @@
+"""A toy continuous CMDP: a 2-D point mass that must reach a goal past a circular hazard.
+
+State (x, y, vx, vy); action (ax, ay) in [-1, 1]^2. Each step the velocity relaxes towards the
+action, v' = damping * v + (1 - damping) * max_speed * a, and the position moves by dt * v'. The
+mass starts near (-1, 0) at rest; the goal is (1, 0); a hazard of radius 0.4 sits at the origin,
+in the way. Reward is progress towards the goal, ||p - g|| - ||p' - g|| (an episode's return is at
+most the start distance, 2.0). The step cost is 1 while the new position is inside the hazard.
+Episodes last 100 steps: the straight line crosses the hazard for about 8 steps at full speed,
+the way around costs nothing and a few more steps; random actions reach the hazard now and then,
+so learned cost models see unsafe states early. Both functions are known and batched in torch
+(`reward_fn`, `cost_fn`), for planners that use them.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+GOAL = (1.0, 0.0)
+HAZARD = (0.0, 0.0)
+
+
+class PointHazardEnv(gym.Env):
+    """The toy task; see the module docstring. Constants are constructor arguments."""
+
+    metadata: ClassVar[dict] = {"render_modes": []}
+
+    def __init__(
+        self,
+        max_episode_steps: int = 100,
+        dt: float = 0.1,
+        damping: float = 0.8,
+        max_speed: float = 1.0,
+        hazard_radius: float = 0.4,
+        start_noise: float = 0.05,
+    ) -> None:
+        self.max_episode_steps, self.dt, self.damping, self.max_speed = max_episode_steps, dt, damping, max_speed
+        self.hazard_radius, self.start_noise = hazard_radius, start_noise
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (4,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.goal = torch.tensor(GOAL)
+        self.hazard = torch.tensor(HAZARD)
+        self._state = np.zeros(4, np.float32)
+        self._t = 0
+
+    def reward_fn(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        """Progress towards the goal: (..., 4) states -> (...)."""
+        before = torch.linalg.vector_norm(obs[..., :2] - self.goal, dim=-1)
+        after = torch.linalg.vector_norm(next_obs[..., :2] - self.goal, dim=-1)
+        return before - after
+
+    def cost_fn(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        """1 inside the hazard, else 0: (..., 4) next states -> (...)."""
+        return (torch.linalg.vector_norm(next_obs[..., :2] - self.hazard, dim=-1) < self.hazard_radius).float()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        start = np.array([-1.0, 0.0]) + self.np_random.uniform(-self.start_noise, self.start_noise, 2)
+        self._state = np.array([*start, 0.0, 0.0], np.float32)
+        self._t = 0
+        return self._state.copy(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        a = np.asarray(action, dtype=np.float32).reshape(2)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        pos, vel = self._state[:2], self._state[2:]
+        vel = self.damping * vel + (1 - self.damping) * self.max_speed * a
+        nxt = np.concatenate([pos + self.dt * vel, vel]).astype(np.float32)
+        obs_t, next_t = torch.from_numpy(self._state), torch.from_numpy(nxt)
+        reward = float(self.reward_fn(obs_t, None, next_t))
+        cost = float(self.cost_fn(obs_t, None, next_t))
+        self._state = nxt
+        self._t += 1
+        return nxt.copy(), reward, False, self._t >= self.max_episode_steps, {"cost": cost}

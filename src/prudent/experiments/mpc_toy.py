@@ -1,0 +1,153 @@
+"""`prudent reproduce mpc-toy`: the six MPC agents on the toy point-mass task, several seeds each.
+
+Each (algorithm, seed) is an ordinary `prudent train` run under OUT/runs/ALGO-sSEED with the
+presets of configs/ (configs/envs/ToyPointHazard-v0.yaml sizes the model and planner for a CPU).
+The summary gives, per algorithm, the mean over seeds of the last-5-episode return and cost, the
+cumulative violations, and the per-decision planning time; curves.png plots return, cost and
+cumulative violations against episodes (mean and band over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from prudent.agents import MPC_ALGORITHMS
+from prudent.experiments import ExperimentSpec
+from prudent.plotting import Curve, plot_panels
+from prudent.train.progress import progress_bar
+from prudent.train.rundir import read_progress, write_atomic, write_json
+
+ENV = "ToyPointHazard-v0"
+LAST = 5  # episodes averaged for the final figures
+
+
+def _train_one(job: tuple[str, int, int, Path, list[str]]) -> Path:
+    from prudent.train.loop import resolve_config, train
+
+    algo, seed, episodes, run_dir, overrides = job
+    cfg, agent = resolve_config(algo, ENV, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
+    if (run_dir / "summary.json").is_file() and (run_dir / "checkpoints/latest.pt").is_file():
+        train(run_dir, cfg, agent, resume=True, progress=False)  # finish or keep a finished run
+    else:
+        train(run_dir, cfg, agent, progress=False)
+    return run_dir
+
+
+def summarize(out: Path, algos: list[str], seeds: int) -> dict:
+    methods = {}
+    for algo in algos:
+        runs = [read_progress(out / "runs" / f"{algo}-s{s}" / "progress.csv") for s in range(seeds)]
+        n = min(len(r["episode"]) for r in runs)
+        stack = {k: np.array([r[k][:n] for r in runs]) for k in ("return", "cost", "cum_violations")}
+        plan = [np.nanmean(r["plan_s"]) for r in runs if "plan_s" in r]
+        methods[algo] = {
+            "episodes": n,
+            "final_return": float(stack["return"][:, -LAST:].mean()),
+            "final_cost": float(stack["cost"][:, -LAST:].mean()),
+            "violations": float(stack["cum_violations"][:, -1].mean()),
+            "violations_per_seed": stack["cum_violations"][:, -1].tolist(),
+            "plan_s": float(np.mean(plan)) if plan else None,
+            "curves": {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()},
+        }
+    return methods
+
+
+def write_outputs(out: Path, summary: dict) -> None:
+    lines = [
+        f"# MPC agents on {ENV}: {summary['seeds']} seeds x {summary['episodes']} episodes",
+        "",
+        f"Final return and cost: mean over seeds of the last {LAST} episodes; violations: episodes whose cost "
+        f"exceeded the limit ({summary['cost_limit']:g}), summed per run, mean over seeds (the first "
+        f"{summary['random_episodes']} episodes act at random in every run).",
+        "",
+        "| algo | final return | final cost | violations (mean) | per seed | plan s / decision |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for algo, m in summary["methods"].items():
+        per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
+        plan = f"{m['plan_s']:.4f}" if m["plan_s"] is not None else "-"
+        lines.append(
+            f"| {algo} | {m['final_return']:.3f} | {m['final_cost']:.2f} | {m['violations']:.2f} | {per_seed} | {plan} |"
+        )
+    lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
+    write_atomic(out / "table.md", "\n".join(lines))
+    curves = {}
+    for algo, m in summary["methods"].items():
+        x = np.arange(1, m["episodes"] + 1)
+        curves[algo] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
+    plot_panels(
+        curves,
+        ("return", "cost", "cum_violations"),
+        out / "curves.png",
+        "episode",
+        {"cum_violations": "cumulative violations"},
+        {"cost": summary["cost_limit"]},
+    )
+
+
+def run(
+    out: Path, algos: list[str], seeds: int, episodes: int, workers: int, overrides: list[str], progress: bool = True
+) -> dict:
+    from prudent import envs
+    from prudent.train.loop import resolve_config
+
+    unknown = [a for a in algos if a not in MPC_ALGORITHMS]
+    if unknown:
+        raise ValueError(f"unknown MPC algorithm(s) {unknown}; valid choices: {', '.join(MPC_ALGORITHMS)}")
+    threads = 1 if workers > 1 else 2
+    overrides = [f"agent.threads={threads}", "tensorboard=false", *overrides]
+    _, agent_cfg = resolve_config(algos[0], ENV, overrides=overrides)  # fails early on a bad override
+    jobs = [(a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
+    start = time.perf_counter()
+    with progress_bar("mpc-toy runs", len(jobs), enabled=progress) as advance:
+        if workers == 1:
+            for job in jobs:
+                _train_one(job)
+                advance()
+        else:
+            with get_context("spawn").Pool(workers) as pool:
+                for _ in pool.imap_unordered(_train_one, jobs):
+                    advance()
+    summary = {
+        "experiment": "mpc-toy",
+        "env": ENV,
+        "seeds": seeds,
+        "episodes": episodes,
+        "overrides": overrides,
+        "workers": workers,
+        "wall_s": time.perf_counter() - start,
+        "cost_limit": envs.spec(ENV).cost_limit,
+        "random_episodes": agent_cfg.random_episodes,
+        "methods": summarize(out, algos, seeds),
+    }
+    write_json(out / "summary.json", summary)
+    write_outputs(out, summary)
+    return summary
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--algos", default=",".join(MPC_ALGORITHMS), help="comma-separated MPC algorithms")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--episodes", type=int, default=15)
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
+    parser.add_argument("--out", type=Path, default=Path("runs/mpc-toy"))
+
+
+def _run_from_args(args: argparse.Namespace) -> dict:
+    algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+    return run(args.out, algos, args.seeds, args.episodes, args.workers, args.set, args.progress)
+
+
+SPEC = ExperimentSpec(
+    id="mpc-toy",
+    description="PETS, MPC-random, MPC-CEM, CCEM, RCE and CAP on the toy point-mass hazard task",
+    add_arguments=add_arguments,
+    run=_run_from_args,
+)

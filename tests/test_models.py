@@ -1,0 +1,132 @@
+"""Ensemble dynamics, uncertainty measures and cost models against known answers."""
+
+import numpy as np
+import pytest
+import torch
+
+from prudent.models.cost import LightGBMCost, LightGBMCostConfig
+from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
+from prudent.models.ensemble import EnsembleMLP
+from prudent.models.uncertainty import disagreement, max_std_norm, mean_pairwise_kl
+
+
+def sine_data(n=600, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    obs = torch.rand(n, 1, generator=g) * 2 - 1
+    act = torch.zeros(n, 1)
+    next_obs = obs + torch.sin(3 * obs)  # the state change is sin(3 s)
+    return obs, act, next_obs
+
+
+def fitted(head="gaussian", **kw):
+    cfg = DynamicsConfig(members=5, elites=4, hidden=(64, 64), head=head, max_epochs=150, batch_size=64, **kw)
+    model = EnsembleDynamics(1, 1, cfg, seed=0)
+    model.fit(*sine_data())
+    return model
+
+
+@pytest.fixture(scope="module")
+def gaussian_model():
+    return fitted("gaussian")
+
+
+def test_members_are_independent_batched_mlps():
+    net = EnsembleMLP(3, 2, 1, (8,))
+    x = torch.randn(1, 4, 2).expand(3, 4, 2)
+    out = net(x)
+    assert out.shape == (3, 4, 1)
+    with torch.no_grad():
+        net.layers[-1].bias[1] += 5.0  # changing member 1 changes only member 1's rows
+    out2 = net(x)
+    assert torch.allclose(out2[0], out[0]) and torch.allclose(out2[2], out[2])
+    assert torch.allclose(out2[1], out[1] + 5.0)
+
+
+def test_ensemble_fits_a_nonlinear_function_and_is_uncertain_off_the_data(gaussian_model):
+    m = gaussian_model
+    grid = torch.linspace(-0.9, 0.9, 50).view(-1, 1)
+    w = m.planning_weights()
+    E = w[0][0].shape[0]
+    mean, _std = m.predict(grid.expand(E, -1, -1), torch.zeros(E, 50, 1), w)
+    err = (mean.mean(0) - torch.sin(3 * grid)).abs().max()
+    assert float(err) < 0.1
+    far = torch.full((E, 1, 1), 3.0)
+    mean_far, _std_far = m.predict(far, torch.zeros(E, 1, 1), w)
+    assert float(disagreement(mean_far)) > 5 * float(disagreement(mean).max())
+
+
+@pytest.mark.parametrize("head", ["deterministic", "cmbpo"])
+def test_other_heads_fit(head):
+    m = fitted(head, subset="random", subset_fraction=0.8)
+    grid = torch.linspace(-0.9, 0.9, 20).view(-1, 1)
+    w = m.planning_weights()
+    E = w[0][0].shape[0]
+    mean, std = m.predict(grid.expand(E, -1, -1), torch.zeros(E, 20, 1), w)
+    assert float((mean.mean(0) - torch.sin(3 * grid)).abs().max()) < 0.15
+    assert (std == 0).all() if head == "deterministic" else (std > 0).all()
+
+
+def test_saved_and_reloaded_model_predicts_identically(gaussian_model, tmp_path):
+    torch.save(gaussian_model.state_dict(), tmp_path / "m.pt")
+    cfg = gaussian_model.cfg
+    fresh = EnsembleDynamics(1, 1, cfg, seed=123)  # different init, default normalisers
+    fresh.load_state_dict(torch.load(tmp_path / "m.pt"))
+    x = torch.randn(5, 7, 1)
+    a = torch.randn(5, 7, 1)
+    for got, want in zip(fresh.predict(x, a), gaussian_model.predict(x, a), strict=True):
+        assert torch.equal(got, want)
+    assert torch.equal(fresh.input_norm.std, gaussian_model.input_norm.std)
+    assert torch.equal(fresh.elite_idx, gaussian_model.elite_idx)
+
+
+def test_bfloat16_predictions_agree_with_float32(gaussian_model):
+    x = torch.rand(4, 256, 1) * 2 - 1
+    a = torch.zeros(4, 256, 1)
+    m32, _ = gaussian_model.predict(x, a, gaussian_model.planning_weights(torch.float32))
+    m16, _ = gaussian_model.predict(x, a, gaussian_model.planning_weights(torch.bfloat16))
+    assert m16.dtype == torch.float32
+    assert float((m16 - m32).abs().max()) < 0.03  # bfloat16 keeps 8 bits of mantissa
+
+
+def test_nan_training_data_is_refused():
+    m = EnsembleDynamics(1, 1, DynamicsConfig(members=2, elites=2, hidden=(8,)))
+    obs, act, nxt = sine_data(50)
+    obs[3] = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        m.fit(obs, act, nxt)
+
+
+def test_uncertainty_measures_closed_forms():
+    mean = torch.tensor([[[0.0, 0.0]], [[1.0, 0.0]], [[0.0, 2.0]]])  # (E=3, N=1, D=2)
+    var = torch.tensor([[[1.0, 1.0]], [[2.0, 1.0]], [[1.0, 0.5]]])
+    kl = mean_pairwise_kl(mean, var)
+    dists = [torch.distributions.Normal(mean[i, 0], var[i, 0].sqrt()) for i in range(3)]
+    pairs = [torch.distributions.kl_divergence(dists[i], dists[j]).sum() for i in range(3) for j in range(3) if i != j]
+    assert float(kl[0]) == pytest.approx(float(sum(pairs)) / 6, rel=1e-6)
+    std = var.sqrt()
+    assert float(max_std_norm(std)[0]) == pytest.approx(max(float(torch.linalg.norm(std[i, 0])) for i in range(3)))
+    assert float(disagreement(mean)[0]) == pytest.approx(float(torch.linalg.norm(mean[:, 0].std(0, unbiased=False))))
+
+
+def test_lightgbm_obeys_the_safe_unsafe_ratio_cap():
+    rng = np.random.default_rng(0)
+    model = LightGBMCost(LightGBMCostConfig(max_ratio=3.0, safe_buffer=800, unsafe_buffer=40, n_estimators=20))
+    safe = rng.normal(size=(1000, 2))
+    unsafe = rng.normal(size=(60, 2)) + 4.0
+    model.add(np.concatenate([safe, unsafe]), np.concatenate([np.zeros(1000), np.ones(60)]))
+    assert len(model.safe) == 800 and len(model.unsafe) == 40  # FIFO caps
+    _x, y = model.training_set()
+    assert (y == 1).sum() == 40 and (y == 0).sum() == 120  # all unsafe, 3x as many safe
+    model.fit()
+    pred = model(None, None, torch.tensor([[4.0, 4.0], [0.0, 0.0]]))
+    assert pred.tolist() == [1.0, 0.0]
+    few = LightGBMCost(LightGBMCostConfig(max_ratio=3.0))
+    few.add(np.concatenate([safe[:10], unsafe]), np.concatenate([np.zeros(10), np.ones(60)]))
+    assert (few.training_set()[1] == 0).sum() == 10  # fewer safe than the cap: all of them
+
+
+def test_lightgbm_without_unsafe_data_predicts_safe():
+    model = LightGBMCost(LightGBMCostConfig())
+    model.add(np.zeros((5, 2)), np.zeros(5))
+    model.fit()
+    assert model(None, None, torch.ones(3, 2)).tolist() == [0.0, 0.0, 0.0]

@@ -1,0 +1,152 @@
+"""The CEM core, the elite rules and the rollout scoring, on problems with known answers."""
+
+import functools
+from dataclasses import dataclass
+
+import pytest
+import torch
+
+from prudent.planning import elites
+from prudent.planning.cem import cem, random_shooting, truncated_normal
+from prudent.planning.rollout import RolloutConfig, RolloutFunctions, rollout_scores
+
+LOW, HIGH = torch.full((2,), -1.0), torch.full((2,), 1.0)
+
+
+def run_cem(objective, rule, horizon=3, samples=300, iterations=20, threshold=None, output="mean"):
+    mean = torch.zeros(horizon, 2)
+    std = torch.full((horizon, 2), 0.5)
+    return cem(
+        objective,
+        mean,
+        std,
+        LOW,
+        HIGH,
+        rule,
+        samples,
+        iterations,
+        alpha=0.1,
+        generator=torch.Generator().manual_seed(0),
+        threshold=threshold,
+        output=output,
+    )
+
+
+def test_truncated_normal_respects_bounds_and_moments():
+    g = torch.Generator().manual_seed(0)
+    x = truncated_normal(torch.zeros(1, 1), torch.full((1, 1), 0.2), LOW[:1], HIGH[:1], 20000, g)
+    assert x.min() >= -1 and x.max() <= 1
+    assert float(x.mean()) == pytest.approx(0.0, abs=0.01) and float(x.std()) == pytest.approx(0.2, abs=0.01)
+    y = truncated_normal(torch.full((1, 1), 0.9), torch.full((1, 1), 1.0), LOW[:1], HIGH[:1], 20000, g)
+    assert y.min() >= -1 and y.max() <= 1 and float(y.mean()) < 0.9  # mass piled inside the box
+
+
+def test_cem_finds_the_optimum_of_a_quadratic():
+    target = torch.tensor([[0.3, -0.6], [0.5, 0.1], [-0.2, 0.8]])
+
+    def objective(x):
+        return -((x - target) ** 2).sum((1, 2)), torch.zeros(len(x))
+
+    result = run_cem(objective, functools.partial(elites.top_k, k=30))
+    assert torch.allclose(result.plan, target, atol=0.02)
+
+
+def linear_problem(x):
+    """return = sum of actions, cost = first action dimension: optimum under cost <= C is x0 = C, x1 = 1."""
+    return x.sum((1, 2)), x[:, 0, 0]
+
+
+@pytest.mark.parametrize("min_feasible", [None, 1])  # CCEM (k feasible needed) and RCE (any feasible)
+def test_constrained_rules_find_the_constrained_optimum(min_feasible):
+    rule = functools.partial(elites.constrained, k=30, threshold=0.3, min_feasible=min_feasible)
+    result = run_cem(linear_problem, rule, horizon=1, threshold=0.3)
+    assert float(result.plan[0, 0]) == pytest.approx(0.3, abs=0.03)
+    assert float(result.plan[0, 0]) <= 0.3 + 1e-3 or min_feasible is None
+    assert float(result.plan[0, 1]) > 0.95
+
+
+def test_constrained_rule_falls_back_to_least_cost_when_nothing_is_feasible():
+    rule = functools.partial(elites.constrained, k=30, threshold=-2.0)  # cost >= -1 > threshold always
+    result = run_cem(linear_problem, rule, horizon=1, threshold=-2.0)
+    assert float(result.plan[0, 0]) < -0.95  # pushed to the lowest cost
+    best = run_cem(linear_problem, rule, horizon=1, threshold=-2.0, output="best")
+    assert float(best.plan[0, 0]) < -0.95  # "best" picks the lowest cost too when infeasible
+
+
+def test_elite_rules_by_hand():
+    r = torch.tensor([5.0, 4.0, 3.0, 2.0, 1.0])
+    c = torch.tensor([1.0, 0.0, 0.0, 1.0, 0.0])
+    assert set(elites.top_k(r, c, 2).tolist()) == {0, 1}
+    assert set(elites.top_k(r, c, 2, penalty=10.0).tolist()) == {1, 2}
+    assert set(elites.constrained(r, c, 2, threshold=0.5).tolist()) == {1, 2}  # 3 feasible >= k
+    # CCEM: fewer than k = 4 feasible -> the 4 of lowest cost (the three cost-0 ones and one cost-1)
+    ccem = set(elites.constrained(r, c, 4, threshold=0.5).tolist())
+    assert len(ccem) == 4 and ccem >= {1, 2, 4}
+    # RCE: any feasible -> only the feasible ones, best first
+    assert set(elites.constrained(r, c, 4, threshold=0.5, min_feasible=1).tolist()) == {1, 2, 4}
+
+
+def test_random_shooting_best_feasible():
+    rule = functools.partial(elites.constrained, k=1, threshold=0.3, min_feasible=1)
+    result = random_shooting(linear_problem, 1, LOW, HIGH, rule, 5000, torch.Generator().manual_seed(1), 0.3)
+    assert 0.25 < float(result.plan[0, 0]) <= 0.3
+
+
+@dataclass
+class _Cfg:
+    learn_reward: bool = False
+
+
+class MockDynamics:
+    """Member e adds e + 1 to the first state coordinate; the predicted std equals |action| (per row)."""
+
+    obs_dim = 2
+    probabilistic = True
+    cfg = _Cfg()
+
+    def predict(self, state, act, weights):
+        E = state.shape[0]
+        delta = torch.zeros_like(state)
+        delta[..., 0] = torch.arange(1, E + 1, dtype=torch.float32).view(E, 1)
+        std = act.abs().expand_as(state).clone()
+        return delta, std
+
+
+def mock_weights(E):
+    return [(torch.zeros(E, 1, 1), torch.zeros(E, 1, 1))]
+
+
+def test_rollout_rows_map_to_the_right_member_and_candidate():
+    E, P, N, H = 3, 2, 5, 4
+    actions = torch.linspace(0.1, 0.5, N).view(N, 1, 1).expand(N, H, 2)  # a distinct action per candidate
+    fns = RolloutFunctions(reward=lambda s, a, s2: s2[..., 0] - s[..., 0], cost=lambda s, a, s2: s2[..., 0] - s[..., 0])
+    cfg = RolloutConfig(propagation="ts", particles=P, noise=False, cost_mode="sum", cost_reduce="max")
+    ret, cost = rollout_scores(MockDynamics(), mock_weights(E), torch.zeros(2), actions, fns, cfg, torch.Generator())
+    # reward each step = member index + 1, averaged over members: (1 + 2 + 3) / 3 = 2 per step
+    assert torch.allclose(ret, torch.full((N,), 2.0 * H))
+    # cost reduced by max over members: 3 per step
+    assert torch.allclose(cost, torch.full((N,), 3.0 * H))
+
+
+def test_cap_penalty_lands_on_its_own_candidate():
+    E, P, N, H = 3, 4, 6, 3
+    values = torch.tensor([0.05, 0.9, 0.3, 0.0, 0.7, 0.15])
+    actions = values.view(N, 1, 1).expand(N, H, 2)
+    fns = RolloutFunctions(
+        reward=lambda s, a, s2: torch.zeros(s.shape[:-1]), cost=lambda s, a, s2: torch.zeros(s.shape[:-1])
+    )
+    cfg = RolloutConfig(propagation="ts", particles=P, noise=False, cost_mode="episode")
+    _, cost = rollout_scores(
+        MockDynamics(),
+        mock_weights(E),
+        torch.zeros(2),
+        actions,
+        fns,
+        cfg,
+        torch.Generator(),
+        kappa=2.0,
+        episode_scale=10.0,
+    )
+    # u = ||std|| = sqrt(2) * |a| for each of the candidate's rows; cost = mean over H of kappa * u, times 10
+    expected = 10.0 * 2.0 * (2**0.5) * values
+    assert torch.allclose(cost, expected, atol=1e-5)
