@@ -10,7 +10,7 @@ from prudent.models.ensemble import EnsembleMLP
 from prudent.models.uncertainty import disagreement, max_std_norm, mean_pairwise_kl
 
 
-def sine_data(n=600, seed=0):
+def sine_data(n=400, seed=0):
     g = torch.Generator().manual_seed(seed)
     obs = torch.rand(n, 1, generator=g) * 2 - 1
     act = torch.zeros(n, 1)
@@ -19,7 +19,7 @@ def sine_data(n=600, seed=0):
 
 
 def fitted(head="gaussian", **kw):
-    cfg = DynamicsConfig(members=5, elites=4, hidden=(64, 64), head=head, max_epochs=150, batch_size=64, **kw)
+    cfg = DynamicsConfig(members=5, elites=4, hidden=(32, 32), head=head, max_epochs=120, batch_size=100, lr=3e-3, **kw)
     model = EnsembleDynamics(1, 1, cfg, seed=0)
     model.fit(*sine_data())
     return model

@@ -111,6 +111,25 @@ def _cmd_plot(args: argparse.Namespace) -> None:
     console.print(f"figure: {path}")
 
 
+def _cmd_bench(args: argparse.Namespace) -> None:
+    from prudent.config import ConfigError
+    from prudent.planning.bench import CONFIGS, planner_benchmark, precision_agreement
+    from prudent.train.rundir import write_json
+
+    names = [n.strip() for n in args.configs.split(",") if n.strip()]
+    for name in names:
+        if name not in CONFIGS:
+            raise ConfigError(f"unknown planner configuration '{name}'; valid choices: {', '.join(CONFIGS)}")
+    result = planner_benchmark(names, repeats=args.repeats, threads=args.threads)
+    if not args.no_agreement:
+        result["bfloat16_agreement"] = precision_agreement()
+    print(json.dumps(result, indent=2))
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        write_json(Path(args.out), result)
+        console.print(f"written: {args.out}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="prudent", description="Model-based safe reinforcement learning.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -139,6 +158,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name")
     p.add_argument("rest", nargs=argparse.REMAINDER)
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("bench", help="speed benchmarks (prudent bench planner)")
+    p.add_argument("what", choices=["planner"])
+    p.add_argument("--configs", default="rce,rce-cpu,cap", help="comma-separated: rce, rce-cpu, cap")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--no-agreement", action="store_true", help="skip the bfloat16-vs-float32 plan comparison")
+    p.add_argument("--out", help="also write the JSON here")
+    p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("plot", help="plot curves of run or experiment directories into a PNG")
     p.add_argument("dirs", nargs="+")

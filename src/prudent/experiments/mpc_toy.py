@@ -72,9 +72,8 @@ def write_outputs(out: Path, summary: dict) -> None:
     for algo, m in summary["methods"].items():
         per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
         plan = f"{m['plan_s']:.4f}" if m["plan_s"] is not None else "-"
-        lines.append(
-            f"| {algo} | {m['final_return']:.3f} | {m['final_cost']:.2f} | {m['violations']:.2f} | {per_seed} | {plan} |"
-        )
+        figures = f"{m['final_return']:.3f} | {m['final_cost']:.2f} | {m['violations']:.2f}"
+        lines.append(f"| {algo} | {figures} | {per_seed} | {plan} |")
     lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
     write_atomic(out / "table.md", "\n".join(lines))
     curves = {}

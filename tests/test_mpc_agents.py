@@ -1,0 +1,81 @@
+"""The six MPC agents end to end on the toy task (tiny sizes), and CAP's per-episode kappa update."""
+
+import numpy as np
+import pytest
+import torch
+
+from prudent import envs
+from prudent.agents import MPC_ALGORITHMS
+from prudent.agents.base import EpisodeStats
+from prudent.agents.mpc import MPCAgent
+from prudent.train.loop import resolve_config, train
+from prudent.train.rundir import read_progress
+
+TINY = [
+    "tensorboard=false",
+    "episodes=2",
+    "agent.random_episodes=1",
+    "agent.dynamics.hidden=[16]",
+    "agent.dynamics.max_epochs=3",
+    "agent.planner.samples=24",
+    "agent.planner.horizon=4",
+    "agent.planner.iterations=2",
+    "agent.lightgbm.n_estimators=5",
+]
+
+
+@pytest.mark.parametrize("algo", list(MPC_ALGORITHMS))
+def test_agent_trains_end_to_end(algo, tmp_path):
+    overrides = [*TINY, "agent.planner.elites=5"] if algo != "mpc-random" else TINY
+    cfg, agent_cfg = resolve_config(algo, "ToyPointHazard-v0", overrides=overrides)
+    summary = train(tmp_path / algo, cfg, agent_cfg, progress=False)
+    assert summary["status"] == "finished" and summary["env_steps"] == 200
+    cols = read_progress(tmp_path / algo / "progress.csv")
+    assert cols["plan_s"][-1] > 0  # the second episode was planned
+    assert np.isfinite(cols["holdout_mse"][-1])
+
+
+def test_presets_differ_where_the_papers_do():
+    _, rce = resolve_config("rce", "ToyPointHazard-v0")
+    _, cap = resolve_config("cap", "ToyPointHazard-v0")
+    _, mpc_cem = resolve_config("mpc-cem", "ToyPointHazard-v0")
+    assert rce.dynamics.head == "deterministic" and rce.planner.rollout.cost_reduce == "max"
+    assert rce.cost_model == "lightgbm" and rce.planner.cost_threshold == 0.0
+    assert cap.adaptive_kappa and cap.planner.rule == "constrained" and cap.dynamics.head == "gaussian"
+    assert mpc_cem.planner.rollout.propagation == "mean" and mpc_cem.planner.cost_penalty == 500.0
+
+
+def test_cap_kappa_updates_once_per_episode_from_the_real_cost():
+    _, acfg = resolve_config("cap", "ToyPointHazard-v0", overrides=TINY[2:])
+    env = envs.make("ToyPointHazard-v0")
+    agent = MPCAgent(env, acfg, seed=0)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    for _ in range(30):
+        act = rng.uniform(-1, 1, 2).astype(np.float32)
+        nxt, r, _, _, info = env.step(act)
+        agent.observe(obs, act, r, info["cost"], nxt, False)
+        obs = nxt
+    kappas = [agent.update(EpisodeStats(0.0, c, 10, 10))["safety/kappa"] for c in (9.0, 5.0, 5.0, 0.0, 0.0)]
+    # the first episode is random (no update); then kappa += 0.1 * (cost - limit 2), clamped at 0
+    np.testing.assert_allclose(kappas, [1.0, 1.3, 1.6, 1.4, 1.2])
+    agent.kappa.kappa = 0.1
+    assert agent.update(EpisodeStats(0.0, 0.0, 10, 10))["safety/kappa"] == 0.0
+
+
+def test_mpc_checkpoint_round_trip(tmp_path):
+    _, acfg = resolve_config("pets", "ToyPointHazard-v0", overrides=TINY[2:])
+    env = envs.make("ToyPointHazard-v0")
+    agent = MPCAgent(env, acfg, seed=0)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    for _ in range(40):
+        act = rng.uniform(-1, 1, 2).astype(np.float32)
+        nxt, r, _, _, info = env.step(act)
+        agent.observe(obs, act, r, info["cost"], nxt, False)
+        obs = nxt
+    agent.update(EpisodeStats(0.0, 0.0, 40, 40))
+    torch.save(agent.state_dict(), tmp_path / "a.pt")
+    other = MPCAgent(env, acfg, seed=5)
+    other.load_state_dict(torch.load(tmp_path / "a.pt", weights_only=False))
+    np.testing.assert_array_equal(agent.act(obs), other.act(obs))
