@@ -45,17 +45,23 @@ def test_presets_differ_where_the_papers_do():
     assert mpc_cem.planner.rollout.propagation == "mean" and mpc_cem.planner.cost_penalty == 500.0
 
 
-def test_cap_kappa_updates_once_per_episode_from_the_real_cost():
-    _, acfg = resolve_config("cap", "ToyPointHazard-v0", overrides=TINY[2:])
+def agent_with_random_data(algo, steps, seed=0):
+    """A tiny MPC agent that has observed `steps` random transitions; returns (env, agent, last obs)."""
+    _, acfg = resolve_config(algo, "ToyPointHazard-v0", overrides=TINY[2:])
     env = envs.make("ToyPointHazard-v0")
-    agent = MPCAgent(env, acfg, seed=0)
+    agent = MPCAgent(env, acfg, seed=seed)
     rng = np.random.default_rng(0)
     obs, _ = env.reset(seed=0)
-    for _ in range(30):
+    for _ in range(steps):
         act = rng.uniform(-1, 1, 2).astype(np.float32)
         nxt, r, _, _, info = env.step(act)
         agent.observe(obs, act, r, info["cost"], nxt, False)
         obs = nxt
+    return env, agent, obs
+
+
+def test_cap_kappa_updates_once_per_episode_from_the_real_cost():
+    _, agent, _ = agent_with_random_data("cap", 30)
     kappas = [agent.update(EpisodeStats(0.0, c, 10, 10))["safety/kappa"] for c in (9.0, 5.0, 5.0, 0.0, 0.0)]
     # the first episode is random (no update); then kappa += 0.1 * (cost - limit 2), clamped at 0
     np.testing.assert_allclose(kappas, [1.0, 1.3, 1.6, 1.4, 1.2])
