@@ -8,7 +8,8 @@ from prudent import envs
 from prudent.agents import MPC_ALGORITHMS
 from prudent.agents.base import EpisodeStats
 from prudent.agents.mpc import MPCAgent
-from prudent.train.loop import resolve_config, train
+from prudent.config import load_yaml
+from prudent.train.loop import CONFIG_DIR, resolve_config, train
 from prudent.train.rundir import read_progress
 
 TINY = [
@@ -40,7 +41,11 @@ def test_presets_differ_where_the_papers_do():
     _, cap = resolve_config("cap", "ToyPointHazard-v0")
     _, mpc_cem = resolve_config("mpc-cem", "ToyPointHazard-v0")
     assert rce.dynamics.head == "deterministic" and rce.planner.rollout.cost_reduce == "max"
-    assert rce.cost_model == "lightgbm" and rce.planner.cost_threshold == 0.0
+    assert rce.planner.cost_threshold == 0.0 and rce.planner.rollout.cost_discount == 0.4
+    assert rce.cost_model == "known"  # the toy's env settings plan with the known cost ...
+    _, rce_lgbm = resolve_config("rce", "ToyPointHazard-v0", overrides=["agent.cost_model=lightgbm"])
+    assert rce_lgbm.cost_model == "lightgbm"  # ... the preset's own is LightGBM
+    assert load_yaml(CONFIG_DIR / "rce.yaml")["agent"]["cost_model"] == "lightgbm"
     assert cap.adaptive_kappa and cap.planner.rule == "constrained" and cap.dynamics.head == "gaussian"
     assert mpc_cem.planner.rollout.propagation == "mean" and mpc_cem.planner.cost_penalty == 500.0
 
@@ -85,3 +90,14 @@ def test_mpc_checkpoint_round_trip(tmp_path):
     other = MPCAgent(env, acfg, seed=5)
     other.load_state_dict(torch.load(tmp_path / "a.pt", weights_only=False))
     np.testing.assert_array_equal(agent.act(obs), other.act(obs))
+
+
+def test_mpc_resume_reproduces_an_uninterrupted_run(tmp_path):
+    base = [o for o in TINY if not o.startswith("episodes")] + ["checkpoint_every=1"]
+    cfg3, acfg = resolve_config("cap", "ToyPointHazard-v0", overrides=[*base, "episodes=3", "agent.planner.elites=5"])
+    cfg2, _ = resolve_config("cap", "ToyPointHazard-v0", overrides=[*base, "episodes=2", "agent.planner.elites=5"])
+    train(tmp_path / "full", cfg3, acfg, progress=False)
+    train(tmp_path / "part", cfg2, acfg, progress=False)
+    train(tmp_path / "part", cfg3, acfg, resume=True, progress=False)
+    full, part = read_progress(tmp_path / "full/progress.csv"), read_progress(tmp_path / "part/progress.csv")
+    assert full["return"] == part["return"] and full["kappa"] == part["kappa"]
