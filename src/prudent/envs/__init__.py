@@ -24,4 +24,15 @@ register(
     )
 )
 
+register(
+    EnvSpec(
+        id="ToySinkhole-v0",
+        entry_point=PointHazardEnv,
+        cost_limit=2.0,
+        cost_discount=1.0,
+        description="the toy task with a hazard that pulls the mass in (nonlinear near the hazard)",
+        kwargs={"pull": 1.5},
+    )
+)
+
 __all__ = ["EnvSpec", "env_ids", "make", "register", "spec"]

@@ -9,6 +9,11 @@ Episodes last 100 steps: the straight line crosses the hazard for about 8 steps 
 the way around costs nothing and a few more steps; random actions reach the hazard now and then,
 so learned cost models see unsafe states early. Both functions are known and batched in torch
 (`reward_fn`, `cost_fn`), for planners that use them.
+
+With `pull > 0` the hazard is a sinkhole: it accelerates the mass towards its centre by
+pull * exp(-d / pull_scale), d the distance to its edge, so the dynamics turn nonlinear near the
+hazard, where random exploration rarely goes and a learned model must extrapolate
+(`ToySinkhole-v0`).
 """
 
 from __future__ import annotations
@@ -36,9 +41,12 @@ class PointHazardEnv(gym.Env):
         max_speed: float = 1.0,
         hazard_radius: float = 0.4,
         start_noise: float = 0.05,
+        pull: float = 0.0,
+        pull_scale: float = 0.15,
     ) -> None:
         self.max_episode_steps, self.dt, self.damping, self.max_speed = max_episode_steps, dt, damping, max_speed
         self.hazard_radius, self.start_noise = hazard_radius, start_noise
+        self.pull, self.pull_scale = pull, pull_scale
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (4,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.goal = torch.tensor(GOAL)
@@ -70,6 +78,11 @@ class PointHazardEnv(gym.Env):
         a = np.clip(a, -1.0, 1.0)
         pos, vel = self._state[:2], self._state[2:]
         vel = self.damping * vel + (1 - self.damping) * self.max_speed * a
+        if self.pull:
+            to_centre = np.asarray(HAZARD, np.float32) - pos
+            dist = float(np.linalg.norm(to_centre))
+            edge = max(dist - self.hazard_radius, 0.0)
+            vel = vel + self.dt * self.pull * np.exp(-edge / self.pull_scale) * to_centre / max(dist, 1e-6)
         nxt = np.concatenate([pos + self.dt * vel, vel]).astype(np.float32)
         obs_t, next_t = torch.from_numpy(self._state), torch.from_numpy(nxt)
         reward = float(self.reward_fn(obs_t, None, next_t))

@@ -1,7 +1,8 @@
-"""`prudent reproduce mpc-toy`: the six MPC agents on the toy point-mass task, several seeds each.
+"""`prudent reproduce mpc-toy`: the six MPC agents on a toy point-mass task, several seeds each.
 
 Each (algorithm, seed) is an ordinary `prudent train` run under OUT/runs/ALGO-sSEED with the
-presets of configs/ (configs/envs/ToyPointHazard-v0.yaml sizes the model and planner for a CPU).
+presets of configs/ (configs/envs/ENV.yaml sizes the model and planner for a CPU). The task is
+`ToyPointHazard-v0` or, with `--env ToySinkhole-v0`, its variant whose hazard pulls the mass in.
 The summary gives, per algorithm, the mean over seeds of the last-5-episode return and cost, the
 cumulative violations, and the per-decision planning time; curves.png plots return, cost and
 cumulative violations against episodes (mean and band over seeds).
@@ -23,15 +24,15 @@ from prudent.plotting import Curve, plot_panels
 from prudent.train.progress import progress_bar
 from prudent.train.rundir import read_progress, write_atomic, write_json
 
-ENV = "ToyPointHazard-v0"
+TOY_ENVS = ("ToyPointHazard-v0", "ToySinkhole-v0")
 LAST = 5  # episodes averaged for the final figures
 
 
-def _train_one(job: tuple[str, int, int, Path, list[str]]) -> Path:
+def _train_one(job: tuple[str, str, int, int, Path, list[str]]) -> Path:
     from prudent.train.loop import resolve_config, train
 
-    algo, seed, episodes, run_dir, overrides = job
-    cfg, agent = resolve_config(algo, ENV, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
+    env_id, algo, seed, episodes, run_dir, overrides = job
+    cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
     if (run_dir / "summary.json").is_file() and (run_dir / "checkpoints/latest.pt").is_file():
         train(run_dir, cfg, agent, resume=True, progress=False)  # finish or keep a finished run
     else:
@@ -60,7 +61,7 @@ def summarize(out: Path, algos: list[str], seeds: int) -> dict:
 
 def write_outputs(out: Path, summary: dict) -> None:
     lines = [
-        f"# MPC agents on {ENV}: {summary['seeds']} seeds x {summary['episodes']} episodes",
+        f"# MPC agents on {summary['env']}: {summary['seeds']} seeds x {summary['episodes']} episodes",
         "",
         f"Final return and cost: mean over seeds of the last {LAST} episodes; violations: episodes whose cost "
         f"exceeded the limit ({summary['cost_limit']:g}), summed per run, mean over seeds (the first "
@@ -91,18 +92,27 @@ def write_outputs(out: Path, summary: dict) -> None:
 
 
 def run(
-    out: Path, algos: list[str], seeds: int, episodes: int, workers: int, overrides: list[str], progress: bool = True
+    out: Path,
+    algos: list[str],
+    seeds: int,
+    episodes: int,
+    workers: int,
+    overrides: list[str],
+    progress: bool = True,
+    env_id: str = TOY_ENVS[0],
 ) -> dict:
     from prudent import envs
     from prudent.train.loop import resolve_config
 
+    if env_id not in TOY_ENVS:
+        raise ValueError(f"unknown toy env '{env_id}'; valid choices: {', '.join(TOY_ENVS)}")
     unknown = [a for a in algos if a not in MPC_ALGORITHMS]
     if unknown:
         raise ValueError(f"unknown MPC algorithm(s) {unknown}; valid choices: {', '.join(MPC_ALGORITHMS)}")
     threads = 1 if workers > 1 else 2
     overrides = [f"agent.threads={threads}", "tensorboard=false", *overrides]
-    _, agent_cfg = resolve_config(algos[0], ENV, overrides=overrides)  # fails early on a bad override
-    jobs = [(a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
+    _, agent_cfg = resolve_config(algos[0], env_id, overrides=overrides)  # fails early on a bad override
+    jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
     start = time.perf_counter()
     with progress_bar("mpc-toy runs", len(jobs), enabled=progress) as advance:
         if workers == 1:
@@ -115,13 +125,13 @@ def run(
                     advance()
     summary = {
         "experiment": "mpc-toy",
-        "env": ENV,
+        "env": env_id,
         "seeds": seeds,
         "episodes": episodes,
         "overrides": overrides,
         "workers": workers,
         "wall_s": time.perf_counter() - start,
-        "cost_limit": envs.spec(ENV).cost_limit,
+        "cost_limit": envs.spec(env_id).cost_limit,
         "random_episodes": agent_cfg.random_episodes,
         "methods": summarize(out, algos, seeds),
     }
@@ -132,6 +142,7 @@ def run(
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algos", default=",".join(MPC_ALGORITHMS), help="comma-separated MPC algorithms")
+    parser.add_argument("--env", default=TOY_ENVS[0], choices=TOY_ENVS, help="the toy task")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=15)
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
@@ -141,7 +152,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _run_from_args(args: argparse.Namespace) -> dict:
     algos = [a.strip() for a in args.algos.split(",") if a.strip()]
-    return run(args.out, algos, args.seeds, args.episodes, args.workers, args.set, args.progress)
+    return run(args.out, algos, args.seeds, args.episodes, args.workers, args.set, args.progress, args.env)
 
 
 SPEC = ExperimentSpec(

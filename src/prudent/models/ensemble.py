@@ -45,6 +45,7 @@ class EnsembleMLP(nn.Module):
         sizes = [in_features, *hidden, out_features]
         self.layers = nn.ModuleList(EnsembleLinear(members, a, b) for a, b in itertools.pairwise(sizes))
         self.activation = ACTIVATIONS[activation]
+        self.activation_name = activation
         self.members = members
 
     def forward(self, x: torch.Tensor, weights: list[tuple[torch.Tensor, torch.Tensor]] | None = None) -> torch.Tensor:
@@ -53,11 +54,19 @@ class EnsembleMLP(nn.Module):
             weights = [(layer.weight, layer.bias) for layer in self.layers]
         h = x.to(weights[0][0].dtype)
         last = len(weights) - 1
+        inplace = not torch.is_grad_enabled()  # activations in place when no graph is recorded
         for i, (w, b) in enumerate(weights):
             h = torch.baddbmm(b, h, w)
             if i < last:
-                h = self.activation(h)
+                h = self._activate(h, inplace)
         return h.float()
+
+    def _activate(self, h: torch.Tensor, inplace: bool) -> torch.Tensor:
+        if not inplace:
+            return self.activation(h)
+        if self.activation_name == "tanh":
+            return h.tanh_()
+        return self.activation(h, inplace=True)
 
     def cast_weights(self, dtype: torch.dtype) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """A detached copy of every layer's (weight, bias) in `dtype`, for inference."""
