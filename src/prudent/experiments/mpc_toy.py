@@ -40,7 +40,7 @@ def _train_one(job: tuple[str, str, int, int, Path, list[str]]) -> Path:
     return run_dir
 
 
-def summarize(out: Path, algos: list[str], seeds: int) -> dict:
+def summarize(out: Path, algos: list[str], seeds: int, random_episodes: int) -> dict:
     methods = {}
     for algo in algos:
         runs = [read_progress(out / "runs" / f"{algo}-s{s}" / "progress.csv") for s in range(seeds)]
@@ -53,6 +53,11 @@ def summarize(out: Path, algos: list[str], seeds: int) -> dict:
             "final_cost": float(stack["cost"][:, -LAST:].mean()),
             "violations": float(stack["cum_violations"][:, -1].mean()),
             "violations_per_seed": stack["cum_violations"][:, -1].tolist(),
+            "planned_violations": float(
+                (stack["cum_violations"][:, -1] - stack["cum_violations"][:, random_episodes - 1]).mean()
+            )
+            if random_episodes
+            else float(stack["cum_violations"][:, -1].mean()),
             "plan_s": float(np.mean(plan)) if plan else None,
             "curves": {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()},
         }
@@ -65,15 +70,19 @@ def write_outputs(out: Path, summary: dict) -> None:
         "",
         f"Final return and cost: mean over seeds of the last {LAST} episodes; violations: episodes whose cost "
         f"exceeded the limit ({summary['cost_limit']:g}), summed per run, mean over seeds (the first "
-        f"{summary['random_episodes']} episodes act at random in every run).",
+        f"{summary['random_episodes']} episodes act at random in every run, identically across algorithms for a seed; "
+        "'planned' counts the violations after them).",
         "",
-        "| algo | final return | final cost | violations (mean) | per seed | plan s / decision |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| algo | final return | final cost | violations (mean) | planned violations (mean) | per seed "
+        "| plan s / decision |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for algo, m in summary["methods"].items():
         per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
         plan = f"{m['plan_s']:.4f}" if m["plan_s"] is not None else "-"
-        figures = f"{m['final_return']:.3f} | {m['final_cost']:.2f} | {m['violations']:.2f}"
+        figures = (
+            f"{m['final_return']:.3f} | {m['final_cost']:.2f} | {m['violations']:.2f} | {m['planned_violations']:.2f}"
+        )
         lines.append(f"| {algo} | {figures} | {per_seed} | {plan} |")
     lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
     write_atomic(out / "table.md", "\n".join(lines))
@@ -133,7 +142,7 @@ def run(
         "wall_s": time.perf_counter() - start,
         "cost_limit": envs.spec(env_id).cost_limit,
         "random_episodes": agent_cfg.random_episodes,
-        "methods": summarize(out, algos, seeds),
+        "methods": summarize(out, algos, seeds, agent_cfg.random_episodes),
     }
     write_json(out / "summary.json", summary)
     write_outputs(out, summary)
