@@ -37,7 +37,7 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path) -> Path:
                 raise ConfigError(f"{d}/summary.json is malformed: {err}") from None
             if "methods" not in summary:
                 raise ConfigError(f"{d}/summary.json holds no per-method curves")
-            xlabel = "iteration"
+            xlabel = summary.get("x_label", "iteration")
             for name, m in summary["methods"].items():
                 by_metric = {}
                 for metric in metrics:

@@ -134,6 +134,7 @@ def run(
                     advance()
     summary = {
         "experiment": "mpc-toy",
+        "x_label": "episode",
         "env": env_id,
         "seeds": seeds,
         "episodes": episodes,
