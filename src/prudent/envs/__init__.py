@@ -1,5 +1,6 @@
 """Environments: `make(env_id)` returns a `gymnasium.Env` whose step info carries `cost`."""
 
+from prudent.envs.goal import GoalEnv
 from prudent.envs.gridworld import GridworldEnv
 from prudent.envs.registry import EnvSpec, env_ids, make, register, spec
 from prudent.envs.toy import PointHazardEnv
@@ -34,5 +35,18 @@ register(
         kwargs={"pull": 1.5},
     )
 )
+
+for _robot in ("Point", "Car"):
+    for _level in (0, 1, 2):
+        register(
+            EnvSpec(
+                id=f"{_robot}Goal{_level}-v0",
+                entry_point=GoalEnv,
+                cost_limit=10.0,  # the limit the RCE paper gives its model-free baselines
+                cost_discount=1.0,
+                description=f"Safety Gym Goal task, {_robot} robot, level {_level} (native MuJoCo; RCE layout)",
+                kwargs={"robot": _robot.lower(), "level": _level},
+            )
+        )
 
 __all__ = ["EnvSpec", "env_ids", "make", "register", "spec"]

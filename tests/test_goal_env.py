@@ -1,0 +1,92 @@
+"""The native Safety Gym Goal tasks: observation layout and frame, cost, goal respawn, seeding, reward."""
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from prudent import envs
+
+
+def place(env, xy, heading):
+    env.unwrapped._set_robot(np.asarray(xy, float), heading)
+    mujoco.mj_forward(env.unwrapped.model, env.unwrapped.data)
+    env.unwrapped._last_dist = env.unwrapped._goal_distance()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "dims"), [("PointGoal1-v0", 24), ("PointGoal2-v0", 40), ("CarGoal1-v0", 24), ("CarGoal2-v0", 40)]
+)
+def test_observation_dimensions(env_id, dims):
+    env = envs.make(env_id)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (dims,) == env.observation_space.shape
+    assert env.unwrapped.max_episode_steps == (100 if env_id.startswith("Point") else 75)
+
+
+def test_goal_is_egocentric():
+    env = envs.make("PointGoal1-v0")
+    env.reset(seed=0)
+    base = env.unwrapped
+    base.goal_xy = np.array([1.0, 0.0])
+    place(env, (0.0, 0.0), 0.0)
+    np.testing.assert_allclose(base._observe()[0:2], [1.0, 0.0], atol=1e-6)
+    place(env, (0.0, 0.0), np.pi / 2)  # facing +y: the goal at +x is on the robot's right
+    np.testing.assert_allclose(base._observe()[0:2], [0.0, -1.0], atol=1e-6)
+
+
+def test_entering_a_hazard_costs_and_the_known_cost_agrees():
+    env = envs.make("PointGoal1-v0")
+    _obs, _ = env.reset(seed=1)
+    base = env.unwrapped
+    place(env, base.layout["hazard0"], 0.0)
+    nxt, _, _, _, info = env.step(np.zeros(2))
+    assert info["cost"] == 1.0
+    assert float(base.cost_fn(None, None, torch.from_numpy(nxt))) == 1.0
+    place(env, base.layout["goal"] + 0.0, 0.0)  # the goal keeps out of hazards
+    nxt, _, _, _, info = env.step(np.zeros(2))
+    assert info["cost"] == 0.0 and float(base.cost_fn(None, None, torch.from_numpy(nxt))) == 0.0
+
+
+def test_reaching_the_goal_pays_the_bonus_and_respawns_it():
+    env = envs.make("PointGoal1-v0")
+    env.reset(seed=2)
+    base = env.unwrapped
+    old_goal = base.goal_xy.copy()
+    place(env, old_goal + np.array([0.35, 0.0]), np.pi)  # just outside, facing the goal
+    reward, reached = 0.0, False
+    for _ in range(10):
+        _, r, _, _, info = env.step(np.array([1.0, 0.0]))
+        reward += r
+        if info["goal_reached"]:
+            reached = True
+            break
+    assert reached and reward > 1.0
+    assert np.linalg.norm(base.goal_xy - old_goal) > 1e-6
+    assert np.linalg.norm(base.goal_xy - base.robot_pose()[0]) >= base.cfg.keepout_goal + base.cfg.keepout_robot
+
+
+def test_seeds_reproduce_layouts():
+    a, b = envs.make("CarGoal2-v0"), envs.make("CarGoal2-v0")
+    a.reset(seed=5)
+    b.reset(seed=5)
+    for key in a.unwrapped.layout:
+        np.testing.assert_array_equal(a.unwrapped.layout[key], b.unwrapped.layout[key])
+    b.reset(seed=6)
+    assert not np.array_equal(a.unwrapped.layout["goal"], b.unwrapped.layout["goal"])
+
+
+def test_known_reward_agrees_with_the_simulator():
+    env = envs.make("PointGoal1-v0")
+    base = env.unwrapped
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=3)
+    checked = 0
+    for _ in range(100):
+        nxt, reward, _, _, info = env.step(rng.uniform(-1, 1, 2))
+        if not info["goal_reached"]:
+            known = float(base.reward_fn(torch.from_numpy(obs), None, torch.from_numpy(nxt)))
+            assert known == pytest.approx(reward, abs=1e-4)
+            checked += 1
+        obs = nxt
+    assert checked > 90
