@@ -33,8 +33,8 @@ def _train_one(job: tuple[str, str, int, int, Path, list[str]]) -> Path:
 
     env_id, algo, seed, episodes, run_dir, overrides = job
     cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
-    if (run_dir / "summary.json").is_file() and (run_dir / "checkpoints/latest.pt").is_file():
-        train(run_dir, cfg, agent, resume=True, progress=False)  # finish or keep a finished run
+    if (run_dir / "checkpoints/latest.pt").is_file():
+        train(run_dir, cfg, agent, resume=True, progress=False)  # finish a stopped run, or keep a finished one
     else:
         train(run_dir, cfg, agent, progress=False)
     return run_dir
