@@ -8,8 +8,12 @@ so a resumed run reproduces the episodes of an uninterrupted one.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -104,6 +108,23 @@ def _run_episode(env: Any, agent: Any, seed: int, discount: float) -> tuple[floa
     return ret, cost, length
 
 
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into KeyboardInterrupt (main thread only), so a killed run still writes its summary."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_sigterm(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False, progress: bool = True) -> dict:
     """Run (or continue) training into `run_dir`; returns the summary written to summary.json."""
     run_dir = Path(run_dir)
@@ -148,7 +169,10 @@ def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False,
         return out
 
     try:
-        with progress_bar(f"{cfg.algo} on {cfg.env}", cfg.episodes, state.episode, progress) as advance:
+        with (
+            _sigterm_as_interrupt(),
+            progress_bar(f"{cfg.algo} on {cfg.env}", cfg.episodes, state.episode, progress) as advance,
+        ):
             while state.episode < cfg.episodes:
                 start = time.perf_counter()
                 ret, cost, length = _run_episode(env, agent, derive_seed(cfg.seed, 1, state.episode), discount)
