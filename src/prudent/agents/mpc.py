@@ -106,11 +106,11 @@ class MPCAgent:
         self.threshold = p.cost_threshold if p.cost_threshold is not None else self.cost_limit
         self.dynamics = EnsembleDynamics(self.obs_dim, self.act_dim, cfg.dynamics, seed=seed)
         self.lightgbm = LightGBMCost(cfg.lightgbm, seed=seed) if cfg.cost_model == "lightgbm" else None
-        cost_fn = {
-            "known": KnownCost(base.cost_fn).fn if cfg.cost_model == "known" else None,
-            "lightgbm": self.lightgbm,
-            "learned": None,
-        }[cfg.cost_model]
+        cost_fn = None  # "learned": the dynamics model's cost head
+        if cfg.cost_model == "known":
+            cost_fn = KnownCost(base.cost_fn)
+        elif cfg.cost_model == "lightgbm":
+            cost_fn = self.lightgbm
         self.fns = RolloutFunctions(base.reward_fn if cfg.reward_model == "known" else None, cost_fn)
         self.kappa = KappaController(cfg.kappa, cfg.kappa_lr, self.cost_limit, adaptive=cfg.adaptive_kappa)
         self.dtype = resolve_dtype(p.dtype)
