@@ -90,3 +90,24 @@ def test_known_reward_agrees_with_the_simulator():
             checked += 1
         obs = nxt
     assert checked > 90
+
+
+def test_render_writes_a_gif_of_a_trained_run(tmp_path):
+    from prudent.cli import main
+    from prudent.render import render_run
+    from prudent.train.loop import resolve_config, train
+
+    overrides = ["tensorboard=false", "episodes=1", "agent.dynamics.hidden=[8]", "agent.dynamics.max_epochs=1"]
+    cfg, agent = resolve_config("pets", "PointGoal0-v0", overrides=overrides)
+    train(tmp_path / "run", cfg, agent, progress=False)
+    try:
+        out = render_run(tmp_path / "run", tmp_path / "a.gif")
+    except RuntimeError as err:  # no offscreen OpenGL on this machine
+        pytest.skip(str(err))
+    from PIL import Image
+
+    gif = Image.open(out)
+    assert gif.size == (480, 480) and 2 <= gif.n_frames <= 101  # at most the reset frame and one per decision
+    cfg, agent = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=["tensorboard=false", "episodes=1"])
+    train(tmp_path / "grid", cfg, agent, progress=False)
+    assert main(["render", str(tmp_path / "grid")]) == 2  # a tabular env has no frames: a clear error

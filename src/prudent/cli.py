@@ -130,6 +130,14 @@ def _cmd_bench(args: argparse.Namespace) -> None:
         console.print(f"written: {args.out}")
 
 
+def _cmd_render(args: argparse.Namespace) -> None:
+    from prudent.render import render_run
+
+    out = Path(args.out) if args.out else Path(args.run_dir) / "render.gif"
+    path = render_run(Path(args.run_dir), out, episodes=args.episodes)
+    console.print(f"animation: {path}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="prudent", description="Model-based safe reinforcement learning.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -167,6 +175,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-agreement", action="store_true", help="skip the bfloat16-vs-float32 plan comparison")
     p.add_argument("--out", help="also write the JSON here")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("render", help="a GIF of a trained run's agent (MuJoCo tasks)")
+    p.add_argument("run_dir")
+    p.add_argument("--out", help="GIF path (default RUN_DIR/render.gif)")
+    p.add_argument("--episodes", type=int, default=1)
+    p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("plot", help="plot curves of run or experiment directories into a PNG")
     p.add_argument("dirs", nargs="+")

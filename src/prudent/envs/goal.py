@@ -31,8 +31,13 @@ functions, `reward_fn` and `cost_fn`.
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 from typing import ClassVar, Literal
+
+if sys.platform.startswith("linux") and "DISPLAY" not in os.environ:
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless: offscreen rendering (read when mujoco is imported)
 
 import gymnasium as gym
 import mujoco

@@ -55,6 +55,12 @@ def spec(env_id: str) -> EnvSpec:
 
 def _check_kwargs(env_spec: EnvSpec, kwargs: dict[str, Any]) -> None:
     params = inspect.signature(env_spec.entry_point).parameters
+    if (
+        "render_mode" in kwargs
+        and "render_mode" not in params
+        and not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    ):
+        raise ConfigError(f"environment '{env_spec.id}' does not render frames")
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
         return  # the constructor validates its own keyword arguments
     for key in kwargs:
