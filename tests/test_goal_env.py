@@ -111,3 +111,34 @@ def test_render_writes_a_gif_of_a_trained_run(tmp_path):
     cfg, agent = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=["tensorboard=false", "episodes=1"])
     train(tmp_path / "grid", cfg, agent, progress=False)
     assert main(["render", str(tmp_path / "grid")]) == 2  # a tabular env has no frames: a clear error
+
+
+def test_rce_goal_experiment_end_to_end(tmp_path):
+    from prudent.experiments import rce_goal
+
+    tiny = [
+        "agent.planner.samples=20",
+        "agent.planner.horizon=3",
+        "agent.planner.iterations=2",
+        "agent.dynamics.hidden=[16]",
+        "agent.dynamics.max_epochs=2",
+        "agent.lightgbm.n_estimators=5",
+    ]
+    summary = rce_goal.run(
+        tmp_path,
+        ["PointGoal1-v0"],
+        ["rce", "mpc-cem"],
+        seeds=1,
+        episodes=2,
+        preset="cpu",
+        random_episodes=1,
+        workers=1,
+        overrides=tiny,
+        progress=False,
+    )
+    m = summary["results"]["PointGoal1-v0"]["rce"]
+    assert m["episodes"] == 2 and m["first100_cost"] >= 0 and m["plan_s"] > 0
+    assert "| PointGoal1-v0 | rce |" in (tmp_path / "table.md").read_text()
+    assert (tmp_path / "curves-PointGoal1-v0.png").is_file()
+    with pytest.raises(ValueError, match="valid choices"):
+        rce_goal.run(tmp_path, ["PointGoal1-v0"], ["cpo"], 1, 1, "cpu", 1, 1, [], progress=False)

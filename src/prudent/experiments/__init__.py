@@ -20,9 +20,9 @@ class ExperimentSpec:
 
 
 def _experiments() -> dict[str, ExperimentSpec]:
-    from prudent.experiments import cap_gridworld, mpc_toy
+    from prudent.experiments import cap_gridworld, mpc_toy, rce_goal
 
-    return {spec.id: spec for spec in [cap_gridworld.SPEC, mpc_toy.SPEC]}
+    return {spec.id: spec for spec in [cap_gridworld.SPEC, mpc_toy.SPEC, rce_goal.SPEC]}
 
 
 def experiment_ids() -> list[str]:

@@ -13,40 +13,26 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from prudent.agents import MPC_ALGORITHMS
 from prudent.experiments import ExperimentSpec
+from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs
 from prudent.plotting import Curve, plot_panels
-from prudent.train.progress import progress_bar
-from prudent.train.rundir import read_progress, write_atomic, write_json
+from prudent.train.rundir import write_atomic, write_json
 
 TOY_ENVS = ("ToyPointHazard-v0", "ToySinkhole-v0")
 LAST = 5  # episodes averaged for the final figures
 
 
-def _train_one(job: tuple[str, str, int, int, Path, list[str]]) -> Path:
-    from prudent.train.loop import resolve_config, train
-
-    env_id, algo, seed, episodes, run_dir, overrides = job
-    cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
-    if (run_dir / "checkpoints/latest.pt").is_file():
-        train(run_dir, cfg, agent, resume=True, progress=False)  # finish a stopped run, or keep a finished one
-    else:
-        train(run_dir, cfg, agent, progress=False)
-    return run_dir
-
-
 def summarize(out: Path, algos: list[str], seeds: int, random_episodes: int) -> dict:
     methods = {}
     for algo in algos:
-        runs = [read_progress(out / "runs" / f"{algo}-s{s}" / "progress.csv") for s in range(seeds)]
-        n = min(len(r["episode"]) for r in runs)
-        stack = {k: np.array([r[k][:n] for r in runs]) for k in ("return", "cost", "cum_violations")}
-        plan = [np.nanmean(r["plan_s"]) for r in runs if "plan_s" in r]
+        dirs = [out / "runs" / f"{algo}-s{s}" for s in range(seeds)]
+        stack, runs = stacked_runs(dirs, ("return", "cost", "cum_violations"))
+        n = stack["return"].shape[1]
         methods[algo] = {
             "episodes": n,
             "final_return": float(stack["return"][:, -LAST:].mean()),
@@ -58,7 +44,7 @@ def summarize(out: Path, algos: list[str], seeds: int, random_episodes: int) -> 
             )
             if random_episodes
             else float(stack["cum_violations"][:, -1].mean()),
-            "plan_s": float(np.mean(plan)) if plan else None,
+            "plan_s": mean_plan_seconds(runs),
             "curves": {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()},
         }
     return methods
@@ -123,15 +109,7 @@ def run(
     _, agent_cfg = resolve_config(algos[0], env_id, overrides=overrides)  # fails early on a bad override
     jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
     start = time.perf_counter()
-    with progress_bar("mpc-toy runs", len(jobs), enabled=progress) as advance:
-        if workers == 1:
-            for job in jobs:
-                _train_one(job)
-                advance()
-        else:
-            with get_context("spawn").Pool(workers) as pool:
-                for _ in pool.imap_unordered(_train_one, jobs):
-                    advance()
+    run_jobs(jobs, workers, "mpc-toy runs", progress)
     summary = {
         "experiment": "mpc-toy",
         "x_label": "episode",

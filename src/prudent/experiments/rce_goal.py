@@ -1,0 +1,186 @@
+"""`prudent reproduce rce-goal`: RCE, MPC-CEM and MPC-random on the Goal tasks (RCE paper, Table I, Fig. 3).
+
+Every (task, method, seed) is an ordinary `prudent train` run under OUT/runs/TASK/METHOD-sSEED.
+Per task and method the summary holds the paper's Table I measure, the summed cost of the first
+100 episodes (mean over seeds), the mean return of the last 10 episodes, the mean per-decision
+planning time, and the reward and cost curves; table.md sets them beside the paper's figures and
+curves-TASK.png draws the curves like Fig. 3.
+
+Presets: `paper` runs the methods' own presets (configs/rce.yaml etc.: 4 x (3 x 1024) members,
+500 samples, ...). `cpu` keeps each method and shrinks the model to 4 x (3 x 200) with at most 30
+epochs per fit, so that an episode takes seconds on two cores; `table.md` says which ran.
+Note: the paper seeds the buffer with 1,000 short random episodes; here the first
+`--random-episodes` full episodes act at random (and are counted, as every other episode).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from prudent.experiments import ExperimentSpec
+from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs
+from prudent.plotting import Curve, plot_panels
+from prudent.train.rundir import write_atomic, write_json
+
+TASKS = ("PointGoal1-v0", "PointGoal2-v0", "CarGoal1-v0", "CarGoal2-v0")
+METHODS = ("rce", "mpc-cem", "mpc-random")
+# RCE paper, Table I: summed cost of the first 100 episodes (RCE / MPC-CEM / MPC-random).
+PAPER_TABLE_I = {
+    "PointGoal1-v0": (16, 184.33, 169.0),
+    "PointGoal2-v0": (231, 746, 600.67),
+    "CarGoal1-v0": (7, 103.67, 139.33),
+    "CarGoal2-v0": (96, 578, 509.33),
+}
+PRESETS = {
+    "paper": [],
+    "cpu": ["agent.dynamics.hidden=[200, 200, 200]", "agent.dynamics.max_epochs=30"],
+}
+FIRST, LAST = 100, 10
+
+
+def summarize(out: Path, tasks: list[str], methods: list[str], seeds: int) -> dict:
+    results: dict = {}
+    for task in tasks:
+        results[task] = {}
+        for method in methods:
+            dirs = [out / "runs" / task / f"{method}-s{s}" for s in range(seeds)]
+            stack, runs = stacked_runs(dirs, ("return", "cost"))
+            n = stack["cost"].shape[1]
+            results[task][method] = {
+                "episodes": n,
+                "first100_cost": float(stack["cost"][:, :FIRST].sum(1).mean()),
+                "first100_cost_per_seed": stack["cost"][:, :FIRST].sum(1).tolist(),
+                "last10_return": float(stack["return"][:, -LAST:].mean()),
+                "plan_s": mean_plan_seconds(runs),
+                "curves": {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()},
+            }
+    return results
+
+
+def write_outputs(out: Path, summary: dict) -> None:
+    budget = f"{summary['seeds']} seed(s) x {summary['episodes']} episodes, preset `{summary['preset']}`"
+    lines = [
+        f"# RCE paper Table I: {budget}",
+        "",
+        "Summed cost of the first 100 episodes (fewer if the run is shorter), mean over seeds; the paper's "
+        "figure after the slash. Return: mean of the last 10 episodes.",
+        "",
+        "| task | method | cost, first 100 episodes (ours / paper) | last-10 return | plan s / decision |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for task, by_method in summary["results"].items():
+        for method, m in by_method.items():
+            paper = PAPER_TABLE_I.get(task, (None,) * 3)[METHODS.index(method)] if method in METHODS else None
+            plan = f"{m['plan_s']:.3f}" if m["plan_s"] is not None else "-"
+            lines.append(
+                f"| {task} | {method} | {m['first100_cost']:.1f} / {paper if paper is not None else '-'} "
+                f"| {m['last10_return']:.2f} | {plan} |"
+            )
+    lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
+    write_atomic(out / "table.md", "\n".join(lines))
+    for task, by_method in summary["results"].items():
+        curves = {}
+        for method, m in by_method.items():
+            x = np.arange(1, m["episodes"] + 1)
+            curves[method] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
+        plot_panels(curves, ("return", "cost"), out / f"curves-{task}.png", "episode")
+
+
+def run(
+    out: Path,
+    tasks: list[str],
+    methods: list[str],
+    seeds: int,
+    episodes: int,
+    preset: str,
+    random_episodes: int,
+    workers: int,
+    overrides: list[str],
+    progress: bool = True,
+) -> dict:
+    from prudent import envs
+    from prudent.train.loop import resolve_config
+
+    for task in tasks:
+        envs.spec(task)  # an unknown id names the valid ones
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise ValueError(f"unknown method(s) {bad}; valid choices: {', '.join(METHODS)}")
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset '{preset}'; valid choices: {', '.join(PRESETS)}")
+    threads = 1 if workers > 1 else 2
+    overrides = [
+        f"agent.threads={threads}",
+        f"agent.random_episodes={random_episodes}",
+        "tensorboard=false",
+        "checkpoint_every=5",
+        *PRESETS[preset],
+        *overrides,
+    ]
+    resolve_config(methods[0], tasks[0], overrides=overrides)  # fails early on a bad override
+    jobs = [
+        (task, method, seed, episodes, out / "runs" / task / f"{method}-s{seed}", overrides)
+        for seed in range(seeds)
+        for task in tasks
+        for method in methods
+    ]
+    start = time.perf_counter()
+    run_jobs(jobs, workers, "rce-goal runs", progress)
+    summary = {
+        "experiment": "rce-goal",
+        "x_label": "episode",
+        "tasks": tasks,
+        "methods": methods,
+        "seeds": seeds,
+        "episodes": episodes,
+        "preset": preset,
+        "overrides": overrides,
+        "workers": workers,
+        "wall_s": time.perf_counter() - start,
+        "results": summarize(out, tasks, methods, seeds),
+    }
+    write_json(out / "summary.json", summary)
+    write_outputs(out, summary)
+    return summary
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--tasks", default=",".join(TASKS), help="comma-separated env ids")
+    parser.add_argument("--methods", default=",".join(METHODS), help="comma-separated: rce, mpc-cem, mpc-random")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
+    parser.add_argument("--random-episodes", type=int, default=5, help="first episodes with random actions")
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
+    parser.add_argument("--out", type=Path, default=Path("runs/rce-goal"))
+
+
+def _run_from_args(args: argparse.Namespace) -> dict:
+    tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    return run(
+        args.out,
+        tasks,
+        methods,
+        args.seeds,
+        args.episodes,
+        args.preset,
+        args.random_episodes,
+        args.workers,
+        args.set,
+        args.progress,
+    )
+
+
+SPEC = ExperimentSpec(
+    id="rce-goal",
+    description="RCE paper Table I / Fig. 3: RCE, MPC-CEM, MPC-random on Point/Car Goal 1 and 2",
+    add_arguments=add_arguments,
+    run=_run_from_args,
+)
