@@ -42,17 +42,32 @@ def _cmd_list(args: argparse.Namespace) -> None:
 
 def _cmd_config(args: argparse.Namespace) -> None:
     from prudent.agents import algo_spec
-    from prudent.config import describe
-    from prudent.train.loop import TrainConfig
+    from prudent.config import describe, to_dict
+    from prudent.train.loop import TrainConfig, resolve_config
 
     spec = algo_spec(args.algo)
-    table = Table("key", "default", "doc", title=f"config of {spec.id} (set with --set key=value)")
-    for key, default, doc in describe(TrainConfig):
-        if key not in ("algo", "env"):
-            table.add_row(key, default, doc)
-    for key, default, doc in describe(spec.config_cls, prefix="agent."):
-        table.add_row(key, default, doc)
+    rows = [r for r in describe(TrainConfig) if r[0] not in ("algo", "env")]
+    rows += describe(spec.config_cls, prefix="agent.")
+    title = f"config of {spec.id} (set with --set key=value)"
+    if args.env:  # the values a run on ENV starts from: defaults, presets and the env's settings
+        cfg, agent_cfg = resolve_config(args.algo, args.env)
+        flat = _flatten({**to_dict(cfg), "agent": to_dict(agent_cfg)})
+        rows = [(key, repr(flat.get(key)), doc) for key, _, doc in rows]
+        title = f"config of {spec.id} on {args.env} (set with --set key=value)"
+    table = Table("key", "value" if args.env else "default", "doc", title=title)
+    for key, value, doc in rows:
+        table.add_row(key, value, doc)
     console.print(table)
+
+
+def _flatten(data: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and key != "env_kwargs":
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def _cmd_train(args: argparse.Namespace) -> None:
@@ -146,8 +161,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("what", nargs="?", choices=["algorithms", "envs", "experiments"])
     p.set_defaults(func=_cmd_list)
 
-    p = sub.add_parser("config", help="show an algorithm's config keys, defaults and docs")
+    p = sub.add_parser("config", help="show an algorithm's config keys, defaults (or values on ENV) and docs")
     p.add_argument("algo")
+    p.add_argument("env", nargs="?", help="show the values a run on this env starts from")
     p.set_defaults(func=_cmd_config)
 
     p = sub.add_parser("train", help="train ALGO on ENV into a run directory")

@@ -38,7 +38,7 @@ class TabularCAPAgent:
             )
         self.cfg = cfg
         true = base.instance.cmdp
-        self.known = KnownParts(true.initial, true.gamma, None, None) if cfg.learn_reward_cost else KnownParts.of(true)
+        self.known = KnownParts.of(true, cfg.learn_reward_cost)
         self.threshold = (1.0 - base.cost_discount) * base.cost_limit  # normalised C
         S, A = env.observation_space.n, env.action_space.n
         self.model = CountModel(S, A)
