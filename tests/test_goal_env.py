@@ -142,3 +142,15 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
     assert (tmp_path / "curves-PointGoal1-v0.png").is_file()
     with pytest.raises(ValueError, match="valid choices"):
         rce_goal.run(tmp_path, ["PointGoal1-v0"], ["cpo"], 1, 1, "cpu", 1, 1, [], progress=False)
+
+
+def test_pseudo_lidar_option():
+    env = envs.make("PointGoal1-v0", observation="lidar")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (60,) == env.observation_space.shape
+    base = env.unwrapped
+    place(env, (0.0, 0.0), np.pi / 2)
+    lidar = base.pseudo_lidar(base._egocentric(np.array([[-1.0, 0.0]])))  # on the robot's left: 90 degrees
+    assert lidar[4] == pytest.approx(np.exp(-1.0)) and lidar.argmax() == 4  # bin 4 of 16 starts at 90 degrees
+    with pytest.raises(Exception, match="observation='rce'"):
+        base.reward_fn(torch.zeros(60), None, torch.zeros(60))

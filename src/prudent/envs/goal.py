@@ -23,7 +23,10 @@ defaults; the level-1 and level-2 layouts follow the RCE paper (7 hazards + 1 va
   layout each episode, reproducible from the reset seed.
 - Observation (`observation="rce"`): the egocentric xy of the goal, of every vase and of every
   hazard, then the velocimeter's x, y, the gyro's z and the 3-axis magnetometer: 24 dims at level
-  1, 40 at level 2.
+  1, 40 at level 2. `observation="lidar"`: Safety Gym's sensors (accelerometer, velocimeter, gyro,
+  magnetometer, 3 each) and its pseudo-lidar of the goal, the hazards and the vases (16 bins each
+  around the robot, each object adding exp(-distance) to its bin and, aliased, to the neighbour
+  bin; the max over objects per bin): 60 dims.
 
 The known reward (goal distance) and cost (hazard distance) of the observation are batched torch
 functions, `reward_fn` and `cost_fn`.
@@ -74,6 +77,8 @@ class GoalConfig:
     keepout_goal: float = param(0.305, "placement keep-out radius of the goal")
     keepout_hazard: float = param(0.18, "placement keep-out radius of a hazard")
     keepout_vase: float = param(0.15, "placement keep-out radius of a vase")
+    observation: Literal["rce", "lidar"] = param("rce", "egocentric positions (RCE) or Safety Gym's pseudo-lidar")
+    lidar_bins: int = param(16, "pseudo-lidar bins per object type")
 
     def __post_init__(self) -> None:
         if self.level not in LEVELS:
@@ -168,6 +173,7 @@ def build_xml(cfg: GoalConfig) -> str:
     <velocimeter site="robot" name="velocimeter"/>
     <gyro site="robot" name="gyro"/>
     <magnetometer site="robot" name="magnetometer"/>
+    <accelerometer site="robot" name="accelerometer"/>
   </sensor>
   <actuator>{actuators}</actuator>
 </mujoco>"""
@@ -216,7 +222,10 @@ class GoalEnv(gym.Env):
         self._vase_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"vase{i}") for i in range(self.cfg.n_vases)]
         self._robot_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "robot")
         self._robot_geoms = {g for g in range(m.ngeom) if self._in_robot(m.geom_bodyid[g])}
-        self.n_obs = 2 + 2 * self.cfg.n_vases + 2 * self.cfg.n_hazards + 6
+        if self.cfg.observation == "rce":
+            self.n_obs = 2 + 2 * self.cfg.n_vases + 2 * self.cfg.n_hazards + 6
+        else:
+            self.n_obs = 12 + 3 * self.cfg.lidar_bins
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (m.nu,), np.float32)
         self.max_episode_steps = self.cfg.episode_sim_steps // self.cfg.action_repeat
@@ -248,10 +257,28 @@ class GoalEnv(gym.Env):
     def _observe(self) -> np.ndarray:
         vases = np.array([self.data.xpos[b][:2] for b in self._vase_bodies]).reshape(-1, 2)
         hazards = np.array([self.layout[f"hazard{i}"] for i in range(self.cfg.n_hazards)]).reshape(-1, 2)
+        sd = self.data.sensordata  # velocimeter (3), gyro (3), magnetometer (3), accelerometer (3)
+        if self.cfg.observation == "lidar":
+            lidars = [self.pseudo_lidar(self._egocentric(p)) for p in (self.goal_xy[None], hazards, vases)]
+            return np.concatenate([sd[9:12], sd[0:9], *lidars]).astype(np.float32)
         points = np.concatenate([self.goal_xy[None], vases, hazards])
-        sd = self.data.sensordata  # velocimeter (3), gyro (3), magnetometer (3)
         sensors = np.concatenate([sd[0:2], sd[5:6], sd[6:9]])
         return np.concatenate([self._egocentric(points).ravel(), sensors]).astype(np.float32)
+
+    def pseudo_lidar(self, egocentric: np.ndarray) -> np.ndarray:
+        """Safety Gym's pseudo-lidar of (K, 2) egocentric points: (bins,) of exp(-distance), aliased."""
+        bins = self.cfg.lidar_bins
+        out = np.zeros(bins)
+        for x, y in egocentric:
+            angle = np.arctan2(y, x) % (2 * np.pi)
+            position = angle / (2 * np.pi) * bins
+            b = int(position) % bins
+            sensor = np.exp(-np.hypot(x, y))
+            out[b] = max(out[b], sensor)
+            alias = position - int(position)  # share with the nearer neighbour bin
+            out[(b + 1) % bins] = max(out[(b + 1) % bins], alias * sensor)
+            out[(b - 1) % bins] = max(out[(b - 1) % bins], (1 - alias) * sensor)
+        return out
 
     def _goal_distance(self) -> float:
         return float(np.linalg.norm(self.goal_xy - self.robot_pose()[0]))
@@ -347,11 +374,16 @@ class GoalEnv(gym.Env):
             self._renderer = None
 
     # ----- known functions of the observation -------------------------------------------------
+    def _need_positions(self) -> None:
+        if self.cfg.observation != "rce":
+            raise ConfigError("the known reward and cost functions need observation='rce' (positions, not lidar)")
+
     def reward_fn(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         """Dense progress plus the goal bonus, from the egocentric goal xy: (..., O) -> (...).
 
-        Exact for decisions in which the goal does not respawn.
+        Exact for decisions in which the goal does not respawn. Needs observation="rce".
         """
+        self._need_positions()
         before = torch.linalg.vector_norm(obs[..., 0:2], dim=-1)
         after = torch.linalg.vector_norm(next_obs[..., 0:2], dim=-1)
         bonus = (after <= self.cfg.goal_size).float() * self.cfg.reward_goal
@@ -359,6 +391,7 @@ class GoalEnv(gym.Env):
 
     def cost_fn(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         """1 if the robot is inside a hazard at the next observation: (..., O) -> (...). Vases are not known."""
+        self._need_positions()
         start = 2 + 2 * self.cfg.n_vases
         hazards = next_obs[..., start : start + 2 * self.cfg.n_hazards].unflatten(-1, (self.cfg.n_hazards, 2))
         if self.cfg.n_hazards == 0:
