@@ -97,7 +97,16 @@ def test_render_writes_a_gif_of_a_trained_run(tmp_path):
     from prudent.render import render_run
     from prudent.train.loop import resolve_config, train
 
-    overrides = ["tensorboard=false", "episodes=1", "agent.dynamics.hidden=[8]", "agent.dynamics.max_epochs=1"]
+    overrides = [
+        "tensorboard=false",
+        "episodes=1",
+        "agent.dynamics.hidden=[8]",
+        "agent.dynamics.max_epochs=1",
+        "agent.planner.samples=20",
+        "agent.planner.elites=5",
+        "agent.planner.horizon=3",
+        "agent.planner.iterations=1",
+    ]
     cfg, agent = resolve_config("pets", "PointGoal0-v0", overrides=overrides)
     train(tmp_path / "run", cfg, agent, progress=False)
     try:
