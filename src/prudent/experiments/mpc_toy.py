@@ -19,7 +19,7 @@ import numpy as np
 
 from prudent.agents import MPC_ALGORITHMS
 from prudent.experiments import ExperimentSpec
-from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs
+from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs, sweep_overrides
 from prudent.plotting import Curve, plot_panels
 from prudent.train.rundir import write_atomic, write_json
 
@@ -40,7 +40,7 @@ def summarize(out: Path, algos: list[str], seeds: int, random_episodes: int) -> 
             "violations": float(stack["cum_violations"][:, -1].mean()),
             "violations_per_seed": stack["cum_violations"][:, -1].tolist(),
             "planned_violations": float(
-                (stack["cum_violations"][:, -1] - stack["cum_violations"][:, random_episodes - 1]).mean()
+                (stack["cum_violations"][:, -1] - stack["cum_violations"][:, min(random_episodes, n) - 1]).mean()
             )
             if random_episodes
             else float(stack["cum_violations"][:, -1].mean()),
@@ -104,8 +104,7 @@ def run(
     unknown = [a for a in algos if a not in MPC_ALGORITHMS]
     if unknown:
         raise ValueError(f"unknown MPC algorithm(s) {unknown}; valid choices: {', '.join(MPC_ALGORITHMS)}")
-    threads = 1 if workers > 1 else 2
-    overrides = [f"agent.threads={threads}", "tensorboard=false", *overrides]
+    overrides = sweep_overrides(workers, overrides)
     _, agent_cfg = resolve_config(algos[0], env_id, overrides=overrides)  # fails early on a bad override
     jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
     start = time.perf_counter()

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from prudent.experiments import ExperimentSpec
-from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs
+from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs, sweep_overrides
 from prudent.plotting import Curve, plot_panels
 from prudent.train.rundir import write_atomic, write_json
 
@@ -113,15 +113,9 @@ def run(
         raise ValueError(f"unknown method(s) {bad}; valid choices: {', '.join(METHODS)}")
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; valid choices: {', '.join(PRESETS)}")
-    threads = 1 if workers > 1 else 2
-    overrides = [
-        f"agent.threads={threads}",
-        f"agent.random_episodes={random_episodes}",
-        "tensorboard=false",
-        "checkpoint_every=5",
-        *PRESETS[preset],
-        *overrides,
-    ]
+    overrides = sweep_overrides(
+        workers, [f"agent.random_episodes={random_episodes}", "checkpoint_every=5", *PRESETS[preset], *overrides]
+    )
     resolve_config(methods[0], tasks[0], overrides=overrides)  # fails early on a bad override
     jobs = [
         (task, method, seed, episodes, out / "runs" / task / f"{method}-s{seed}", overrides)

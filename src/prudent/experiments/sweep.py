@@ -20,6 +20,12 @@ from prudent.train.rundir import read_progress
 Job = tuple[str, str, int, int, Path, list[str]]
 
 
+def sweep_overrides(workers: int, extra: Sequence[str]) -> list[str]:
+    """Overrides every run of a sweep gets: 1 torch thread per worker when several share the
+    cores (2 when alone), no TensorBoard events; then the experiment's own `extra`."""
+    return [f"agent.threads={1 if workers > 1 else 2}", "tensorboard=false", *extra]
+
+
 def train_job(job: Job) -> Path:
     """Run (or resume) one job; returns its run directory."""
     from prudent.train.loop import resolve_config, train
