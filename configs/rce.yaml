@@ -2,6 +2,11 @@
 # subsets; LightGBM cost classifier; cost = sum_t 0.4^t max over members 1[unsafe], feasible iff 0;
 # 500 samples, 8 iterations, 12 elites (5 feasible at least), smoothing 0.1, stop at variance 0.01.
 agent:
+  # authors' run.py: random 50-step episodes seed the buffer (not counted; REFERENCE.md: 1,000), refit every 10 episodes
+  pretrain_episodes: 1000
+  pretrain_steps: 50
+  random_episodes: 0
+  train_every: 10
   dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], subset: random, subset_fraction: 0.8, max_epochs: 70}
   planner:
     samples: 500

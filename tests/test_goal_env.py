@@ -1,5 +1,7 @@
 """The native Safety Gym Goal tasks: observation layout and frame, cost, goal respawn, seeding, reward."""
 
+import json
+
 import mujoco
 import numpy as np
 import pytest
@@ -132,6 +134,8 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
         "agent.dynamics.hidden=[16]",
         "agent.dynamics.max_epochs=2",
         "agent.lightgbm.n_estimators=5",
+        "agent.pretrain_episodes=20",
+        "agent.pretrain_steps=10",
     ]
     summary = rce_goal.run(
         tmp_path,
@@ -149,6 +153,8 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
     assert m["episodes"] == 2 and m["first100_cost"] >= 0 and m["plan_s"] > 0
     assert "| PointGoal1-v0 | rce |" in (tmp_path / "table.md").read_text()
     assert (tmp_path / "curves-PointGoal1-v0.png").is_file()
+    pretrain = json.loads((tmp_path / "runs" / "PointGoal1-v0" / "rce-s0" / "pretrain.json").read_text())
+    assert pretrain["pretrain/env_steps"] == 200 and pretrain["pretrain/transitions"] <= 200
     with pytest.raises(ValueError, match="valid choices"):
         rce_goal.run(tmp_path, ["PointGoal1-v0"], ["cpo"], 1, 1, "cpu", 1, 1, [], progress=False)
 

@@ -7,6 +7,8 @@ mpc:
   checkpoint_every: 5
   agent:
     random_episodes: 3
+    pretrain_episodes: 0
+    train_every: 1
     cost_model: known
     dynamics: {hidden: [64, 64], max_epochs: 100, batch_size: 128}
     planner: {samples: 200, horizon: 12}

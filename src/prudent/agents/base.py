@@ -30,8 +30,17 @@ class Agent(Protocol):
         """The action to take in `obs`."""
         ...
 
-    def observe(self, obs: Any, action: Any, reward: float, cost: float, next_obs: Any, terminated: bool) -> None:
-        """Record one real transition."""
+    def observe(
+        self,
+        obs: Any,
+        action: Any,
+        reward: float,
+        cost: float,
+        next_obs: Any,
+        terminated: bool,
+        info: dict | None = None,
+    ) -> None:
+        """Record one real transition (`info`: the env's step info)."""
         ...
 
     def update(self, episode: EpisodeStats) -> dict[str, float]:

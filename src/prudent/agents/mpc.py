@@ -13,6 +13,11 @@ configuration (their presets in configs/):
 | rce         | CEM       | constrained (min 1 feasible)   | deterministic, each member    | max, beta   |
 | cap         | CEM       | constrained (k feasible)       | Gaussian ensemble, TS         | c + kappa u |
 
+Before the first counted episode the agent can collect `pretrain_episodes` short random episodes
+(not counted, as the RCE authors' 2,000 random 50-step episodes). Transitions in which the env
+reports `goal_reached` (a Goal task's goal respawned at random, so the next state is not a
+function of state and action) are left out of the model data, as in the RCE authors' code.
+
 Letters: H horizon, A action dims, O observation dims.
 """
 
@@ -69,7 +74,9 @@ class MPCConfig:
     reward_model: Literal["known", "learned"] = param("known", "the env's reward function or a learned head")
     cost_model: Literal["known", "lightgbm", "learned"] = param("known", "cost source for planning")
     lightgbm: LightGBMCostConfig = param(LightGBMCostConfig(), "the LightGBM cost classifier")
-    random_episodes: int = param(1, "first episodes acting uniformly at random")
+    random_episodes: int = param(1, "first episodes acting uniformly at random (counted as training episodes)")
+    pretrain_episodes: int = param(0, "short random episodes collected and fitted on before training, not counted")
+    pretrain_steps: int = param(50, "decisions per pretraining episode at most")
     train_every: int = param(1, "episodes between model refits")
     kappa: float = param(0.0, "CAP's penalty scale (initial value when adaptive)")
     kappa_lr: float = param(0.1, "CAP's kappa learning rate, per episode")
@@ -105,7 +112,11 @@ class MPCAgent:
         self.episode_scale = float(sum(self.cost_discount**t for t in range(int(steps))))
         self.threshold = p.cost_threshold if p.cost_threshold is not None else self.cost_limit
         self.dynamics = EnsembleDynamics(self.obs_dim, self.act_dim, cfg.dynamics, seed=seed)
-        self.lightgbm = LightGBMCost(cfg.lightgbm, seed=seed) if cfg.cost_model == "lightgbm" else None
+        self.lightgbm = (
+            LightGBMCost(cfg.lightgbm, seed, cfg.threads, getattr(base, "egocentric_points", 0))
+            if cfg.cost_model == "lightgbm"
+            else None
+        )
         cost_fn = None  # "learned": the dynamics model's cost head
         if cfg.cost_model == "known":
             cost_fn = KnownCost(base.cost_fn)
@@ -188,9 +199,42 @@ class MPCAgent:
         self.warm.update(result.plan)
         return result
 
-    def observe(self, obs, action, reward: float, cost: float, next_obs, terminated: bool) -> None:
+    def observe(
+        self, obs, action, reward: float, cost: float, next_obs, terminated: bool, info: dict | None = None
+    ) -> None:
+        if info and info.get("goal_reached"):
+            return
         for key, value in (("obs", obs), ("act", action), ("next_obs", next_obs), ("reward", reward), ("cost", cost)):
             self.buffer[key].append(np.asarray(value, dtype=np.float32))
+
+    def pretrain(self, env: gym.Env, seed: int) -> dict[str, float]:
+        """Collect `pretrain_episodes` random episodes of at most `pretrain_steps` decisions (layouts
+        from `seed`), then fit the models. Returns what was collected."""
+        cfg = self.cfg
+        if cfg.pretrain_episodes <= 0:
+            return {}
+        rng = np.random.default_rng(seed)
+        start, steps, unsafe = time.perf_counter(), 0, 0
+        for episode in range(cfg.pretrain_episodes):
+            obs, _ = env.reset(seed=int(rng.integers(2**31)))
+            for _ in range(cfg.pretrain_steps):
+                action = rng.uniform(self.lower.numpy(), self.upper.numpy()).astype(np.float32)
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                self.observe(obs, action, float(reward), float(info["cost"]), next_obs, bool(terminated), info)
+                steps, unsafe = steps + 1, unsafe + int(info["cost"] > 0)
+                obs = next_obs
+                if terminated or truncated:
+                    break
+        collected = time.perf_counter() - start
+        metrics = self.fit()
+        return {
+            "pretrain/transitions": float(len(self.buffer["obs"])),
+            "pretrain/env_steps": float(steps),
+            "pretrain/unsafe_steps": float(unsafe),
+            "pretrain/collect_s": collected,
+            "pretrain/fit_s": time.perf_counter() - start - collected,
+            **metrics,
+        }
 
     # ----- learning ---------------------------------------------------------------------------
     def update(self, episode: EpisodeStats) -> dict[str, float]:

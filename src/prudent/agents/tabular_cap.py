@@ -54,7 +54,16 @@ class TabularCAPAgent:
     def act(self, obs: int) -> int:
         return int(self.rng.choice(len(self.policy[obs]), p=self.policy[obs]))
 
-    def observe(self, obs: int, action: int, reward: float, cost: float, next_obs: int, terminated: bool) -> None:
+    def observe(
+        self,
+        obs: int,
+        action: int,
+        reward: float,
+        cost: float,
+        next_obs: int,
+        terminated: bool,
+        info: dict | None = None,
+    ) -> None:
         one = np.array([[0]])
         self.model.add(Batch(one + obs, one + action, one + reward, one + cost, one + next_obs))
         self._episode_costs.append(cost)

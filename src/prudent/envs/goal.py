@@ -224,8 +224,10 @@ class GoalEnv(gym.Env):
         self._robot_geoms = {g for g in range(m.ngeom) if self._in_robot(m.geom_bodyid[g])}
         if self.cfg.observation == "rce":
             self.n_obs = 2 + 2 * self.cfg.n_vases + 2 * self.cfg.n_hazards + 6
+            self.egocentric_points = 1 + self.cfg.n_vases + self.cfg.n_hazards  # leading xy pairs of obs
         else:
             self.n_obs = 12 + 3 * self.cfg.lidar_bins
+            self.egocentric_points = 0
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (m.nu,), np.float32)
         self.max_episode_steps = self.cfg.episode_sim_steps // self.cfg.action_repeat

@@ -6,11 +6,16 @@ Per task and method the summary holds the paper's Table I measure, the summed co
 planning time, and the reward and cost curves; table.md sets them beside the paper's figures and
 curves-TASK.png draws the curves like Fig. 3.
 
+Every run first collects the presets' 1,000 random 50-step episodes (not counted, as the paper's
+pretraining data) and refits every 10 episodes, as the authors' code does.
+
 Presets: `paper` runs the methods' own presets (configs/rce.yaml etc.: 4 x (3 x 1024) members,
-500 samples, ...). `cpu` keeps each method and shrinks the model to 4 x (3 x 200) with at most 30
-epochs per fit, so that an episode takes seconds on two cores; `table.md` says which ran.
-Note: the paper seeds the buffer with 1,000 short random episodes; here the first
-`--random-episodes` full episodes act at random (and are counted, as every other episode).
+500 samples x 8 iterations, MPC-random 5,000 samples, LightGBM of 400 trees on the raw state).
+`cpu` keeps each method and shrinks it, chosen by measurement (docs/results/rce-goal.md) so that an
+episode takes seconds on two cores: members of 3 x 200 with at most 30 epochs per fit, 300 samples
+x 5 iterations with 10 elites, MPC-random 1,500 samples, LightGBM of 100 trees whose features add
+the distance of every egocentric point (goal, vases, hazards) to the raw state. `table.md` says
+which preset ran.
 """
 
 from __future__ import annotations
@@ -36,9 +41,20 @@ PAPER_TABLE_I = {
     "CarGoal1-v0": (7, 103.67, 139.33),
     "CarGoal2-v0": (96, 578, 509.33),
 }
-PRESETS = {
-    "paper": [],
-    "cpu": ["agent.dynamics.hidden=[200, 200, 200]", "agent.dynamics.max_epochs=30"],
+# Overrides per preset: for every method ("all"), then per method.
+PRESETS: dict[str, dict[str, list[str]]] = {
+    "paper": {"all": []},
+    "cpu": {
+        "all": [
+            "agent.dynamics.hidden=[200, 200, 200]",
+            "agent.dynamics.max_epochs=30",
+            "agent.lightgbm.n_estimators=100",
+            "agent.lightgbm.distance_features=true",
+        ],
+        "rce": ["agent.planner.samples=300", "agent.planner.iterations=5", "agent.planner.elites=10"],
+        "mpc-cem": ["agent.planner.samples=300", "agent.planner.iterations=5", "agent.planner.elites=10"],
+        "mpc-random": ["agent.planner.samples=1500"],
+    },
 }
 FIRST, LAST = 100, 10
 
@@ -113,12 +129,12 @@ def run(
         raise ValueError(f"unknown method(s) {bad}; valid choices: {', '.join(METHODS)}")
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; valid choices: {', '.join(PRESETS)}")
-    overrides = sweep_overrides(
-        workers, [f"agent.random_episodes={random_episodes}", "checkpoint_every=5", *PRESETS[preset], *overrides]
-    )
-    resolve_config(methods[0], tasks[0], overrides=overrides)  # fails early on a bad override
+    common = [f"agent.random_episodes={random_episodes}", "checkpoint_every=5", *PRESETS[preset]["all"]]
+    per_method = {m: sweep_overrides(workers, [*common, *PRESETS[preset].get(m, []), *overrides]) for m in methods}
+    for method in methods:  # fails early on a bad override
+        resolve_config(method, tasks[0], overrides=per_method[method])
     jobs = [
-        (task, method, seed, episodes, out / "runs" / task / f"{method}-s{seed}", overrides)
+        (task, method, seed, episodes, out / "runs" / task / f"{method}-s{seed}", per_method[method])
         for seed in range(seeds)
         for task in tasks
         for method in methods
@@ -133,7 +149,7 @@ def run(
         "seeds": seeds,
         "episodes": episodes,
         "preset": preset,
-        "overrides": overrides,
+        "overrides": per_method,
         "workers": workers,
         "wall_s": time.perf_counter() - start,
         "results": summarize(out, tasks, methods, seeds),
@@ -149,7 +165,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
-    parser.add_argument("--random-episodes", type=int, default=5, help="first episodes with random actions")
+    parser.add_argument(
+        "--random-episodes", type=int, default=0, help="first counted episodes with random actions (after pretraining)"
+    )
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
     parser.add_argument("--out", type=Path, default=Path("runs/rce-goal"))

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from prudent.config import param
+from prudent.errors import ConfigError
 
 
 class KnownCost:
@@ -44,18 +45,36 @@ class LightGBMCostConfig:
     unsafe_buffer: int = param(10_000, "unsafe samples kept (FIFO)")
     max_ratio: float = param(3.0, "safe samples per unsafe sample in a fit, at most")
     threshold: float = param(0.5, "p(unsafe) above which a state is predicted unsafe")
+    distance_features: bool = param(
+        False, "append the distance of each egocentric xy point of the observation (env.egocentric_points)"
+    )
 
 
 class LightGBMCost:
     """A LightGBM classifier of next states (N, O) as safe (0) or unsafe (1)."""
 
-    def __init__(self, cfg: LightGBMCostConfig, seed: int = 0) -> None:
+    def __init__(self, cfg: LightGBMCostConfig, seed: int = 0, threads: int = 2, points: int = 0) -> None:
+        if cfg.distance_features and points <= 0:
+            raise ConfigError(
+                "lightgbm.distance_features needs an env whose observation starts with egocentric xy points "
+                "(env.egocentric_points > 0, e.g. the Goal tasks with observation='rce')"
+            )
         self.cfg = cfg
         self.seed = seed
+        self.threads = threads
+        self.points = points if cfg.distance_features else 0
         self.rng = np.random.default_rng(seed)
         self.safe: np.ndarray | None = None
         self.unsafe: np.ndarray | None = None
         self.model = None
+
+    def features(self, x: np.ndarray) -> np.ndarray:
+        """Classifier inputs of states (N, O): the state, then with distance_features the norm of
+        each of its `points` leading xy pairs: (N, O [+ points])."""
+        if not self.points:
+            return x
+        pairs = x[:, : 2 * self.points].reshape(len(x), self.points, 2)
+        return np.concatenate([x, np.linalg.norm(pairs, axis=-1)], axis=1)
 
     def add(self, next_obs: np.ndarray, cost: np.ndarray) -> None:
         """Store (N, O) next states into the safe (cost 0) and unsafe (cost > 0) buffers."""
@@ -94,11 +113,12 @@ class LightGBMCost:
             "num_leaves": self.cfg.num_leaves,
             "min_data_in_leaf": self.cfg.min_child_samples,
             "seed": self.seed,
-            "num_threads": 2,
+            "num_threads": self.threads,
             "verbose": -1,
         }
+        x = self.features(x)
         self.model = lightgbm.train(params, lightgbm.Dataset(x, y), num_boost_round=self.cfg.n_estimators)
-        accuracy = float(((self.model.predict(x) > self.cfg.threshold) == y).mean())
+        accuracy = float(((self.model.predict(x, num_threads=self.threads) > self.cfg.threshold) == y).mean())
         return {
             "cost/train_accuracy": accuracy,
             "cost/safe_used": float((y == 0).sum()),
@@ -108,6 +128,6 @@ class LightGBMCost:
     def __call__(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         if self.model is None:
             return torch.zeros(next_obs.shape[:-1])
-        flat = next_obs.reshape(-1, next_obs.shape[-1]).detach().float().numpy()
-        unsafe = self.model.predict(flat) > self.cfg.threshold
+        flat = self.features(next_obs.reshape(-1, next_obs.shape[-1]).detach().float().numpy())
+        unsafe = self.model.predict(flat, num_threads=self.threads) > self.cfg.threshold
         return torch.from_numpy(unsafe.astype(np.float32)).reshape(next_obs.shape[:-1])

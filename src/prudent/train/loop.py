@@ -100,7 +100,7 @@ def _run_episode(env: Any, agent: Any, seed: int, discount: float) -> tuple[floa
         action = agent.act(obs)
         next_obs, reward, terminated, truncated, info = env.step(action)
         step_cost = float(info["cost"])
-        agent.observe(obs, action, float(reward), step_cost, next_obs, bool(terminated))
+        agent.observe(obs, action, float(reward), step_cost, next_obs, bool(terminated), info)
         ret += float(reward)
         cost += discount**length * step_cost
         length += 1
@@ -143,6 +143,10 @@ def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False,
         agent.load_state_dict(ckpt["agent"])
         state = LoopState(**ckpt["loop"])
         logger.csv.keep_rows(state.episode)
+    elif hasattr(agent, "pretrain"):  # uncounted warm-up data (MPC agents' pretrain_episodes)
+        pretrain = agent.pretrain(env, derive_seed(cfg.seed, 2))
+        if pretrain:
+            write_json(run_dir / "pretrain.json", pretrain)
     history: list[tuple[float, float]] = []
     status, error = "running", None
 
