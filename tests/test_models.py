@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from prudent.errors import ConfigError
 from prudent.models.cost import LightGBMCost, LightGBMCostConfig
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.models.ensemble import EnsembleMLP
@@ -130,3 +131,34 @@ def test_lightgbm_without_unsafe_data_predicts_safe():
     model.add(np.zeros((5, 2)), np.zeros(5))
     model.fit()
     assert model(None, None, torch.ones(3, 2)).tolist() == [0.0, 0.0, 0.0]
+
+
+def _points_near_hazards(rng, n, per_slot):
+    """n rows of 3 egocentric xy points + 1 sensor, all points >= 0.3 away except `per_slot` rows per
+    point drawn inside its radius 0.2; label 1 iff a point is within 0.2."""
+    x = rng.uniform(-1.5, 1.5, size=(4 * n, 7)).astype(np.float32)
+    x = x[(np.linalg.norm(x[:, :6].reshape(-1, 3, 2), axis=-1) > 0.3).all(1)][:n]
+    for slot in range(3):
+        r, a = 0.2 * np.sqrt(rng.uniform(size=per_slot)), rng.uniform(0, 2 * np.pi, per_slot)
+        x[slot * per_slot : (slot + 1) * per_slot, 2 * slot : 2 * slot + 2] = np.stack(
+            [r * np.cos(a), r * np.sin(a)], 1
+        )
+    y = (np.linalg.norm(x[:, :6].reshape(-1, 3, 2), axis=-1).min(-1) <= 0.2).astype(np.float32)
+    return x, y
+
+
+def test_lightgbm_distance_features_learn_the_hazard_radius_from_few_samples():
+    """30 unsafe samples per point: on the raw xy the trees learn boxes (recall about 0.87 on fresh
+    data); with each point's distance appended they learn the radius itself."""
+    rng = np.random.default_rng(0)
+    (x, y), (xt, yt) = _points_near_hazards(rng, 3000, 30), _points_near_hazards(rng, 3000, 300)
+    cfg = LightGBMCostConfig(n_estimators=50, distance_features=True)
+    model = LightGBMCost(cfg, points=3)
+    assert model.features(x[:2]).shape == (2, 10)
+    np.testing.assert_allclose(model.features(x[:1])[0, 7:], np.linalg.norm(x[0, :6].reshape(3, 2), axis=-1), rtol=1e-6)
+    model.add(x, y)
+    model.fit()
+    pred = model(None, None, torch.from_numpy(xt)).numpy() > 0
+    assert pred[yt > 0].mean() >= 0.97 and pred[yt == 0].mean() <= 0.005
+    with pytest.raises(ConfigError, match="egocentric_points"):
+        LightGBMCost(cfg, points=0)

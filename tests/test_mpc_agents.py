@@ -101,3 +101,17 @@ def test_mpc_resume_reproduces_an_uninterrupted_run(tmp_path):
     train(tmp_path / "part", cfg3, acfg, resume=True, progress=False)
     full, part = read_progress(tmp_path / "full/progress.csv"), read_progress(tmp_path / "part/progress.csv")
     assert full["return"] == part["return"] and full["kappa"] == part["kappa"]
+
+
+def test_respawn_transitions_stay_out_of_the_model_data_and_pretraining_is_not_counted():
+    _, acfg = resolve_config("rce", "ToyPointHazard-v0", overrides=[*TINY[2:], "agent.pretrain_episodes=3"])
+    env = envs.make("ToyPointHazard-v0")
+    agent = MPCAgent(env, acfg, seed=0)
+    obs = np.zeros(env.observation_space.shape, np.float32)
+    act = np.zeros(2, np.float32)
+    agent.observe(obs, act, 1.0, 0.0, obs, False, {"goal_reached": True})
+    agent.observe(obs, act, 0.0, 0.0, obs, False, {"goal_reached": False})
+    assert len(agent.buffer["obs"]) == 1
+    metrics = agent.pretrain(env, seed=0)
+    assert metrics["pretrain/env_steps"] == 3 * 50 and len(agent.buffer["obs"]) == 1 + 150
+    assert agent.episodes == 0 and bool(agent.dynamics.fitted)  # fitted, and the first counted episode plans
