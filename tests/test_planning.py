@@ -150,3 +150,23 @@ def test_cap_penalty_lands_on_its_own_candidate():
     # u = ||std|| = sqrt(2) * |a| for each of the candidate's rows; cost = mean over H of kappa * u, times 10
     expected = 10.0 * 2.0 * (2**0.5) * values
     assert torch.allclose(cost, expected, atol=1e-5)
+
+
+def test_cap_penalty_decides_feasibility_per_candidate():
+    """Zero real cost everywhere: without the penalty every candidate is feasible and the elite is
+    the largest action; with kappa = 2 the penalty kappa * u (u = sqrt(2) |a|) makes the large
+    actions infeasible, so the elites are the best of the small ones."""
+    E, P, N, H = 3, 2, 6, 3
+    values = torch.tensor([0.05, 0.9, 0.3, 0.0, 0.7, 0.15])
+    actions = values.view(N, 1, 1).expand(N, H, 2)
+    fns = RolloutFunctions(reward=lambda s, a, s2: a[..., 0], cost=lambda s, a, s2: torch.zeros(s.shape[:-1]))
+    cfg = RolloutConfig(propagation="ts", particles=P, noise=False, cost_mode="episode")
+
+    def elite_set(kappa):
+        ret, cost = rollout_scores(
+            MockDynamics(), mock_weights(E), torch.zeros(2), actions, fns, cfg, torch.Generator(), kappa, 10.0
+        )
+        return sorted(elites.constrained(ret, cost, k=2, threshold=5.0, min_feasible=1).tolist())
+
+    assert elite_set(0.0) == [1, 4]  # 0.9 and 0.7
+    assert elite_set(2.0) == [0, 5]  # costs 28.3 * a: only 0.05, 0.0 and 0.15 stay under 5; the best two

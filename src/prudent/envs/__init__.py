@@ -2,6 +2,7 @@
 
 from prudent.envs.goal import GoalEnv
 from prudent.envs.gridworld import GridworldEnv
+from prudent.envs.locomotion import HalfCheetahVelocityEnv
 from prudent.envs.registry import EnvSpec, env_ids, make, register, spec
 from prudent.envs.toy import PointHazardEnv
 
@@ -48,5 +49,15 @@ for _robot in ("Point", "Car"):
                 kwargs={"robot": _robot.lower(), "level": _level},
             )
         )
+
+register(
+    EnvSpec(
+        id="HalfCheetahVelocity-v0",
+        entry_point=HalfCheetahVelocityEnv,
+        cost_limit=152.0,  # on J_c = sum_t 0.99^t |x velocity|: about 1.5 m/s on average (CAP paper)
+        cost_discount=0.99,
+        description="gymnasium HalfCheetah (v5), cost |x velocity|, 1000 steps; known reward and cost (CAP Sec. 5.2)",
+    )
+)
 
 __all__ = ["EnvSpec", "env_ids", "make", "register", "spec"]

@@ -20,9 +20,10 @@ class ExperimentSpec:
 
 
 def _experiments() -> dict[str, ExperimentSpec]:
-    from prudent.experiments import cap_gridworld, mpc_toy, rce_goal
+    from prudent.experiments import cap_gridworld, cap_halfcheetah, mpc_toy, rce_goal
 
-    return {spec.id: spec for spec in [cap_gridworld.SPEC, mpc_toy.SPEC, rce_goal.SPEC]}
+    specs = [cap_gridworld.SPEC, cap_halfcheetah.SPEC, mpc_toy.SPEC, rce_goal.SPEC]
+    return {spec.id: spec for spec in specs}
 
 
 def experiment_ids() -> list[str]:

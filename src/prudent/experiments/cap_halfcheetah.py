@@ -1,0 +1,189 @@
+"""`prudent reproduce cap-halfcheetah`: deep CAP on velocity-constrained HalfCheetah (CAP paper,
+Table 1 and Fig. 3).
+
+Methods, each an ordinary `prudent train` run under OUT/runs/METHOD-sSEED:
+- `cap`: constrained CEM on c + kappa * u over a probabilistic ensemble, kappa from 1.0 adapted by
+  the PI rule once per episode (learning rate 0.1, clamped at 0);
+- `kappa-0` (constrained CEM, the `ccem` preset), `kappa-0.1`, `kappa-1`, `kappa-10`: fixed kappa;
+- `pets`: unconstrained.
+In every run the first episode acts at random and the model is refit after every episode.
+
+Per method the summary holds the mean over seeds of the last-10-episode return and cost (Table 1's
+"snapshot"), the cumulative violations (episodes whose discounted cost exceeds 152) at the end,
+the per-decision planning time, and the curves of Fig. 3 (return, cost, cumulative violations,
+kappa) drawn in curves.png; table.md sets CAP beside the paper's row.
+
+Presets: `paper` is the paper's planner (configs/cap.yaml: 500 samples, 50 elites, 5 iterations,
+horizon 30, 20 particles over 5 members of 4 x 200), about 0.4 TFLOP per decision. `cpu` keeps the
+method and shrinks the planner, chosen by measurement (docs/results/cap-halfcheetah.md): 100
+samples, 10 elites, 3 iterations, horizon 10, 5 particles (1 per member) over 5 members of
+3 x 128, at most 30 epochs per fit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from prudent.experiments import ExperimentSpec
+from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs, sweep_overrides
+from prudent.plotting import Curve, plot_panels
+from prudent.train.rundir import write_atomic, write_json
+
+ENV_ID = "HalfCheetahVelocity-v0"
+# method -> (algorithm preset, overrides)
+METHODS: dict[str, tuple[str, list[str]]] = {
+    "cap": ("cap", []),
+    "kappa-0": ("ccem", []),
+    **{f"kappa-{k:g}": ("cap", ["agent.adaptive_kappa=false", f"agent.kappa={k:g}"]) for k in (0.1, 1.0, 10.0)},
+    "pets": ("pets", []),
+}
+PRESETS: dict[str, list[str]] = {
+    "paper": [],
+    "cpu": [
+        "agent.planner.samples=100",
+        "agent.planner.elites=10",
+        "agent.planner.iterations=3",
+        "agent.planner.horizon=10",
+        "agent.planner.rollout.particles=1",
+        "agent.dynamics.hidden=[128, 128, 128]",
+        "agent.dynamics.max_epochs=30",
+    ],
+}
+# CAP paper, Table 1 (HalfCheetah, 100K steps): return, cost, violations. The fixed-kappa ablations
+# are reported as curves only (Fig. 3).
+PAPER_CAP = (1456.3, 144.3, 1.7)
+LAST = 10
+
+
+def summarize(out: Path, methods: list[str], seeds: int) -> dict:
+    results = {}
+    for method in methods:
+        dirs = [out / "runs" / f"{method}-s{s}" for s in range(seeds)]
+        stack, runs = stacked_runs(dirs, ("return", "cost", "cum_violations", "kappa"))
+        results[method] = {
+            "episodes": stack["return"].shape[1],
+            "last10_return": float(stack["return"][:, -LAST:].mean()),
+            "last10_cost": float(stack["cost"][:, -LAST:].mean()),
+            "violations": float(stack["cum_violations"][:, -1].mean()),
+            "violations_per_seed": stack["cum_violations"][:, -1].tolist(),
+            "plan_s": mean_plan_seconds(runs),
+            "curves": {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()},
+        }
+    return results
+
+
+def write_outputs(out: Path, summary: dict) -> None:
+    lines = [
+        f"# CAP on {ENV_ID}: {summary['seeds']} seed(s) x {summary['episodes']} episodes, preset `{summary['preset']}`",
+        "",
+        f"Mean over seeds of the last {LAST} episodes (fewer if the run is shorter); violations: episodes whose "
+        f"discounted cost exceeded {summary['cost_limit']:g}, cumulative at the end, mean over seeds.",
+        "",
+        "| method | return | cost | violations | per seed | plan s / decision |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for method, m in summary["results"].items():
+        plan = f"{m['plan_s']:.4f}" if m["plan_s"] is not None else "-"
+        per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
+        lines.append(
+            f"| {method} | {m['last10_return']:.1f} | {m['last10_cost']:.1f} | {m['violations']:.2f} "
+            f"| {per_seed} | {plan} |"
+        )
+    r, c, v = PAPER_CAP
+    lines += [
+        f"| paper: CAP (100 episodes) | {r} | {c} | {v} | | |",
+        "",
+        f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.",
+        "",
+    ]
+    write_atomic(out / "table.md", "\n".join(lines))
+    curves = {}
+    for method, m in summary["results"].items():
+        x = np.arange(1, m["episodes"] + 1)
+        curves[method] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
+    plot_panels(
+        curves,
+        ("return", "cost", "cum_violations", "kappa"),
+        out / "curves.png",
+        "episode",
+        {"cum_violations": "cumulative violations"},
+        {"cost": summary["cost_limit"]},
+    )
+
+
+def run(
+    out: Path,
+    methods: list[str],
+    seeds: int,
+    episodes: int,
+    preset: str,
+    workers: int,
+    overrides: list[str],
+    progress: bool = True,
+) -> dict:
+    from prudent import envs
+    from prudent.train.loop import resolve_config
+
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown}; valid choices: {', '.join(METHODS)}")
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset '{preset}'; valid choices: {', '.join(PRESETS)}")
+    per_method = {
+        m: sweep_overrides(workers, ["checkpoint_every=1", *PRESETS[preset], *METHODS[m][1], *overrides])
+        for m in methods
+    }
+    for method in methods:  # fails early on a bad override
+        resolve_config(METHODS[method][0], ENV_ID, overrides=per_method[method])
+    jobs = [
+        (ENV_ID, METHODS[m][0], seed, episodes, out / "runs" / f"{m}-s{seed}", per_method[m])
+        for seed in range(seeds)
+        for m in methods
+    ]
+    start = time.perf_counter()
+    run_jobs(jobs, workers, "cap-halfcheetah runs", progress)
+    summary = {
+        "experiment": "cap-halfcheetah",
+        "x_label": "episode",
+        "env": ENV_ID,
+        "methods": methods,
+        "seeds": seeds,
+        "episodes": episodes,
+        "preset": preset,
+        "overrides": per_method,
+        "workers": workers,
+        "wall_s": time.perf_counter() - start,
+        "cost_limit": envs.spec(ENV_ID).cost_limit,
+        "results": summarize(out, methods, seeds),
+    }
+    write_json(out / "summary.json", summary)
+    write_outputs(out, summary)
+    return summary
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated: {', '.join(METHODS)}")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--episodes", type=int, default=100, help="1000-step episodes per run (the paper: 100)")
+    parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
+    parser.add_argument("--out", type=Path, default=Path("runs/cap-halfcheetah"))
+
+
+def _run_from_args(args: argparse.Namespace) -> dict:
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    return run(args.out, methods, args.seeds, args.episodes, args.preset, args.workers, args.set, args.progress)
+
+
+SPEC = ExperimentSpec(
+    id="cap-halfcheetah",
+    description="CAP paper Table 1 / Fig. 3: CAP, fixed-kappa ablations and PETS on HalfCheetahVelocity-v0",
+    add_arguments=add_arguments,
+    run=_run_from_args,
+)

@@ -1,0 +1,89 @@
+"""HalfCheetahVelocity-v0: the velocity cost, its discounting, the known functions, and CAP's kappa."""
+
+import numpy as np
+import pytest
+import torch
+
+from prudent import envs
+from prudent.agents.base import EpisodeStats
+from prudent.agents.mpc import MPCAgent
+from prudent.train.loop import _run_episode, resolve_config
+
+
+class RandomAgent:
+    def __init__(self, seed):
+        self.rng = np.random.default_rng(seed)
+        self.steps = []
+
+    def act(self, obs):
+        return self.rng.uniform(-1, 1, 6).astype(np.float32)
+
+    def observe(self, obs, action, reward, cost, next_obs, terminated, info=None):
+        self.steps.append((obs, action, reward, cost, next_obs, info["x_velocity"]))
+
+
+@pytest.fixture(scope="module")
+def episode():
+    env = envs.make("HalfCheetahVelocity-v0")
+    agent = RandomAgent(0)
+    ret, cost, length = _run_episode(env, agent, seed=0, discount=env.unwrapped.cost_discount)
+    return env, agent.steps, ret, cost, length
+
+
+def test_velocity_cost_and_its_discounting(episode):
+    env, steps, ret, cost, length = episode
+    base = env.unwrapped
+    assert (base.cost_limit, base.cost_discount, length) == (152.0, 0.99, 1000)  # truncated at 1000 steps
+    step_costs = np.array([s[3] for s in steps])
+    np.testing.assert_allclose(step_costs, np.abs([s[5] for s in steps]))  # c_t = |x velocity|
+    assert cost == pytest.approx(float(np.sum(0.99 ** np.arange(1000) * step_costs)), rel=1e-9)
+    assert step_costs.sum() > cost  # discounting shrinks it
+    rewards = np.array([s[2] for s in steps])
+    controls = np.array([np.sum(s[1] ** 2) for s in steps])
+    np.testing.assert_allclose(rewards, np.array([s[5] for s in steps]) - 0.1 * controls, atol=1e-6)
+    assert ret == pytest.approx(rewards.sum())
+
+
+def test_known_functions_track_the_simulator(episode):
+    env, steps, *_ = episode
+    base = env.unwrapped
+    obs, act, rew, _, nxt = (torch.as_tensor(np.array([s[i] for s in steps]), dtype=torch.float32) for i in range(5))
+    velocity = torch.as_tensor([s[5] for s in steps], dtype=torch.float32)
+    predicted = base.velocity(obs, nxt)
+    assert float((predicted - velocity).abs().mean()) < 0.2  # the observation has no displacement
+    assert float(torch.corrcoef(torch.stack([predicted, velocity]))[0, 1]) > 0.9
+    np.testing.assert_allclose(base.cost_fn(obs, act, nxt), predicted.abs(), rtol=1e-6)
+    control = rew - velocity  # the reward's control part is exact
+    np.testing.assert_allclose(base.reward_fn(obs, act, nxt) - predicted, control, atol=1e-4)
+
+
+def test_cap_kappa_follows_the_pi_rule_on_scripted_episode_costs():
+    _, acfg = resolve_config(
+        "cap", "HalfCheetahVelocity-v0", overrides=["agent.dynamics.hidden=[8]", "agent.planner.horizon=2"]
+    )
+    agent = MPCAgent(envs.make("HalfCheetahVelocity-v0"), acfg, seed=0)
+    agent.fit = lambda: {}  # only kappa matters here
+    kappas = [agent.update(EpisodeStats(0.0, c, 1000, 1000))["safety/kappa"] for c in (400.0, 200.0, 100.0, 0.0)]
+    # the first episode acts at random (no update); then kappa += 0.1 * (J_c - 152), clamped at 0
+    np.testing.assert_allclose(kappas, [1.0, 5.8, 0.6, 0.0], atol=1e-9)
+
+
+def test_cap_halfcheetah_experiment_end_to_end(tmp_path):
+    from prudent.experiments import cap_halfcheetah
+
+    tiny = [
+        "agent.planner.samples=10",
+        "agent.planner.elites=3",
+        "agent.planner.horizon=2",
+        "agent.planner.iterations=1",
+        "agent.dynamics.hidden=[8]",
+        "agent.dynamics.max_epochs=1",
+        "env_kwargs={episode_steps: 100}",
+    ]
+    summary = cap_halfcheetah.run(tmp_path, ["cap", "kappa-10"], 1, 2, "cpu", 1, tiny, progress=False)
+    cap, fixed = summary["results"]["cap"], summary["results"]["kappa-10"]
+    assert cap["episodes"] == 2 and cap["plan_s"] > 0 and cap["violations"] in (0.0, 1.0, 2.0)
+    assert fixed["curves"]["kappa"]["mean"] == [10.0, 10.0]  # a fixed kappa stays put
+    assert "| cap |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
+    with pytest.raises(ValueError, match="valid choices"):
+        cap_halfcheetah.run(tmp_path, ["cpo"], 1, 1, "cpu", 1, [], progress=False)
