@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 
 from prudent.agents.mpc import MPCConfig
+from prudent.agents.onpolicy import ONPOLICY_ALGORITHMS
 from prudent.errors import UnknownIdError, choices_message
 from prudent.tabular.cap import TabularCAPConfig
 
@@ -37,6 +38,16 @@ def _mpc(env: gym.Env, cfg: MPCConfig, seed: int) -> Any:
     return MPCAgent(env, cfg, seed)
 
 
+def _onpolicy(algo_id: str) -> Callable[[gym.Env, Any, int], Any]:
+    def make(env: gym.Env, cfg: Any, seed: int) -> Any:
+        from prudent.agents.onpolicy import ONPOLICY_ALGORITHMS
+        from prudent.agents.onpolicy.agent import OnPolicyAgent
+
+        return OnPolicyAgent(env, cfg, seed, ONPOLICY_ALGORITHMS[algo_id][1])
+
+    return make
+
+
 MPC_ALGORITHMS = {
     "pets": "PETS: CEM over a probabilistic ensemble with trajectory sampling, cost ignored",
     "mpc-random": "random shooting (5000 samples) on return - lambda * cost, ensemble-mean dynamics (RCE baseline)",
@@ -57,6 +68,10 @@ ALGORITHMS: dict[str, AlgoSpec] = {
             "tabular",
         ),
         *(AlgoSpec(name, MPCConfig, _mpc, doc, "mpc", preset_required=True) for name, doc in MPC_ALGORITHMS.items()),
+        *(
+            AlgoSpec(name, config_cls, _onpolicy(name), doc, "onpolicy")
+            for name, (config_cls, _, doc) in ONPOLICY_ALGORITHMS.items()
+        ),
     ]
 }
 

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from prudent import envs
 from prudent.agents import algo_spec
 from prudent.agents.base import EpisodeStats
@@ -108,6 +110,57 @@ def _run_episode(env: Any, agent: Any, seed: int, discount: float) -> tuple[floa
     return ret, cost, length
 
 
+def _vector_episodes(
+    env_fn: Any, num_envs: int, agent: Any, seed: int, first_episode: int, discount: float
+) -> Iterator[tuple[float, float, int]]:
+    """Step `num_envs` copies of the env together (gymnasium's vector API, same-step autoreset) and
+    yield (return, J_c, length) of every episode as it ends. The copies start from reset seeds
+    derived from (seed, first_episode + i), so a resumed run does not replay its first episodes."""
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    venv = SyncVectorEnv([env_fn] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
+    try:
+        obs, _ = venv.reset(seed=[derive_seed(seed, 1, first_episode + i) for i in range(num_envs)])
+        ret, cost, length = np.zeros(num_envs), np.zeros(num_envs), np.zeros(num_envs, dtype=int)
+        while True:
+            action = agent.act(obs)
+            next_obs, reward, terminated, truncated, info = venv.step(action)
+            done = np.logical_or(terminated, truncated)
+            step_cost = np.zeros(num_envs)
+            if "cost" in info:
+                step_cost[info["_cost"]] = info["cost"][info["_cost"]]
+            final_obs = next_obs.copy()
+            if done.any():  # the ended copies report their last step under final_*; next_obs is a reset
+                final_obs[done] = np.stack(info["final_obs"][done])
+                step_cost[done] = info["final_info"]["cost"][done]
+            agent.observe_batch(obs, action, reward, step_cost, final_obs, terminated, truncated)
+            ret += reward
+            cost += discount**length * step_cost
+            length += 1
+            for i in np.flatnonzero(done):
+                yield float(ret[i]), float(cost[i]), int(length[i])
+                ret[i], cost[i], length[i] = 0.0, 0.0, 0
+            obs = next_obs
+    finally:
+        venv.close()
+
+
+def _episodes(
+    env: Any, agent: Any, cfg: TrainConfig, first: int, discount: float
+) -> Iterator[tuple[float, float, int]]:
+    """(return, J_c, length) of each real episode from episode index `first` on: one env stepped by
+    `_run_episode`, or the agent's `num_envs` copies stepped together if it is vectorised."""
+    if getattr(agent, "vectorized", False):
+        yield from _vector_episodes(
+            lambda: envs.make(cfg.env, **cfg.env_kwargs), agent.cfg.num_envs, agent, cfg.seed, first, discount
+        )
+        return
+    episode = first
+    while True:
+        yield _run_episode(env, agent, derive_seed(cfg.seed, 1, episode), discount)
+        episode += 1
+
+
 @contextmanager
 def _sigterm_as_interrupt() -> Iterator[None]:
     """Turn SIGTERM into KeyboardInterrupt (main thread only), so a killed run still writes its summary."""
@@ -177,15 +230,18 @@ def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False,
             _sigterm_as_interrupt(),
             progress_bar(f"{cfg.algo} on {cfg.env}", cfg.episodes, state.episode, progress) as advance,
         ):
+            episodes = _episodes(env, agent, cfg, state.episode, discount)
+            start = time.perf_counter()
             while state.episode < cfg.episodes:
-                start = time.perf_counter()
-                ret, cost, length = _run_episode(env, agent, derive_seed(cfg.seed, 1, state.episode), discount)
+                ret, cost, length = next(episodes)
                 state.env_steps += length
                 metrics = agent.update(EpisodeStats(ret, cost, length, state.env_steps))
                 violation = cost > limit
                 state.cum_violations += int(violation)
                 state.episode += 1
-                state.wall_s += time.perf_counter() - start
+                now = time.perf_counter()
+                state.wall_s += now - start
+                start = now
                 history.append((ret, cost))
                 logger.log(
                     state.env_steps,
@@ -203,6 +259,7 @@ def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False,
                 if state.episode % cfg.checkpoint_every == 0 or state.episode == cfg.episodes:
                     checkpoint()
                 advance(1, f"return {ret:.3g}  cost {cost:.3g}  violations {state.cum_violations}")
+            episodes.close()
         status = "finished"
     except KeyboardInterrupt:
         status = "interrupted"

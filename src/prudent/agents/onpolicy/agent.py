@@ -1,0 +1,191 @@
+"""The on-policy agent: collects a batch from N vectorised environments, computes reward and cost
+advantages, fits both critics and hands the batch to its algorithm's policy update.
+
+The loop (prudent.train.loop) steps the vector env and calls, per step, `act(obs (N, O))` and
+`observe_batch(...)`; per finished episode `update(EpisodeStats)`. The agent updates itself when
+its batch is full (`steps_per_update` steps over all envs) and reports that update's metrics with
+the next finished episode. The algorithm is a function `(agent, batch) -> metrics` (ppo.py,
+trpo.py, cpo.py, focops.py); `batch` holds normalised observations, actions, old log-probs,
+advantages and the mean real episode cost and length since the last update.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from prudent.agents.base import EpisodeStats
+from prudent.agents.onpolicy.core import GaussianPolicy, OnPolicyConfig, RunningNormalizer, ValueNet, gae
+from prudent.errors import ConfigError
+
+PolicyUpdate = Callable[["OnPolicyAgent", dict[str, torch.Tensor]], dict[str, float]]
+
+
+class OnPolicyAgent:
+    """See the module docstring. `cfg` is the algorithm's config (an `OnPolicyConfig` subclass)."""
+
+    vectorized = True
+
+    def __init__(self, env: gym.Env, cfg: OnPolicyConfig, seed: int, policy_update: PolicyUpdate) -> None:
+        if not isinstance(env.action_space, gym.spaces.Box) or not isinstance(env.observation_space, gym.spaces.Box):
+            raise ConfigError("on-policy agents need Box observation and action spaces")
+        torch.set_num_threads(cfg.threads)
+        torch.manual_seed(seed)
+        self.cfg = cfg
+        base = env.unwrapped
+        self.cost_limit, self.cost_discount = base.cost_limit, base.cost_discount
+        self.obs_dim, self.act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+        self.low, self.high = env.action_space.low, env.action_space.high
+        self.policy = GaussianPolicy(self.obs_dim, self.act_dim, cfg)
+        self.value, self.cost_value = ValueNet(self.obs_dim, cfg), ValueNet(self.obs_dim, cfg)
+        self.value_opt = torch.optim.Adam([*self.value.parameters(), *self.cost_value.parameters()], lr=cfg.value_lr)
+        lr = getattr(cfg, "policy_lr", None)  # first-order methods (PPO, FOCOPS) step with Adam
+        self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=lr) if lr is not None else None
+        self.obs_norm = RunningNormalizer(self.obs_dim, cfg.normalize_obs)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.policy_update = policy_update
+        self.steps_per_env = cfg.steps_per_update // cfg.num_envs
+        self.extra: dict[str, Any] = {}  # algorithm state (multipliers), saved with the agent
+        self._clear()
+        self._episode_costs: list[float] = []
+        self._episode_lengths: list[int] = []
+        self._metrics: dict[str, float] = {}
+        self.updates = 0
+
+    def _clear(self) -> None:
+        self.rollout: dict[str, list[np.ndarray]] = {
+            k: [] for k in ("obs", "act", "logp", "reward", "cost", "next_obs", "terminated", "done")
+        }
+
+    # ----- acting -----------------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Sample actions for observations (N, O); returns the env actions (N, A), clipped to the bounds."""
+        obs = np.asarray(obs, np.float32)
+        dist = self.policy.distribution(self.obs_norm.normalize(obs))
+        raw = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=self.generator)
+        self._last = (obs, raw.numpy(), dist.log_prob(raw).sum(-1).numpy())
+        return np.clip(raw.numpy(), self.low, self.high)
+
+    def observe_batch(
+        self,
+        obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        cost: np.ndarray,
+        next_obs: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+    ) -> None:
+        """One vector step: (N, ...) arrays; next_obs holds the final observation of an ended episode."""
+        seen, raw, logp = self._last
+        if not np.array_equal(seen, np.asarray(obs, np.float32)):
+            raise RuntimeError("observe_batch must follow act on the same observations")
+        for key, value in (
+            ("obs", obs),
+            ("act", raw),
+            ("logp", logp),
+            ("reward", reward),
+            ("cost", cost),
+            ("next_obs", next_obs),
+            ("terminated", terminated),
+            ("done", np.logical_or(terminated, truncated)),
+        ):
+            self.rollout[key].append(np.asarray(value, np.float32))
+        if len(self.rollout["obs"]) >= self.steps_per_env:
+            self._metrics = self._learn()
+
+    def update(self, episode: EpisodeStats) -> dict[str, float]:
+        """A finished real episode: its cost feeds the next update's constraint estimate."""
+        self._episode_costs.append(episode.cost)
+        self._episode_lengths.append(episode.length)
+        metrics, self._metrics = self._metrics, {}
+        return metrics
+
+    # ----- learning ---------------------------------------------------------------------------
+    def _learn(self) -> dict[str, float]:
+        cfg = self.cfg
+        r = {k: np.stack(v) for k, v in self.rollout.items()}  # (T, N, ...)
+        self._clear()
+        T, N = r["reward"].shape
+        self.obs_norm.update(r["obs"].reshape(T * N, -1))
+        obs = self.obs_norm.normalize(r["obs"].reshape(T * N, -1))
+        nxt = self.obs_norm.normalize(r["next_obs"].reshape(T * N, -1))
+        with torch.no_grad():
+            v, v_next = self.value(obs).view(T, N).numpy(), self.value(nxt).view(T, N).numpy()
+            c, c_next = self.cost_value(obs).view(T, N).numpy(), self.cost_value(nxt).view(T, N).numpy()
+        adv, ret = gae(r["reward"], v, v_next, r["terminated"], r["done"], cfg.gamma, cfg.lam)
+        cadv, cret = gae(r["cost"], c, c_next, r["terminated"], r["done"], cfg.cost_gamma, cfg.cost_lam)
+        adv, cadv = torch.as_tensor(adv.reshape(-1)).float(), torch.as_tensor(cadv.reshape(-1)).float()
+        if cfg.normalize_advantages:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            cadv = cadv - cadv.mean()
+        costs = self._episode_costs or [float(r["cost"].sum(0).mean())]  # no episode ended yet: this batch's
+        lengths = self._episode_lengths or [T]
+        self._episode_costs, self._episode_lengths = [], []
+        batch = {
+            "obs": obs,
+            "act": torch.as_tensor(r["act"].reshape(T * N, -1)),
+            "logp": torch.as_tensor(r["logp"].reshape(-1)),
+            "adv": adv,
+            "cost_adv": cadv,
+            "episode_cost": torch.tensor(float(np.mean(costs))),
+            "episode_length": torch.tensor(float(np.mean(lengths))),
+        }
+        metrics = self.policy_update(self, batch)
+        metrics.update(
+            self._fit_values(obs, torch.as_tensor(ret.reshape(-1)).float(), torch.as_tensor(cret.reshape(-1)).float())
+        )
+        self.updates += 1
+        metrics["train/updates"] = float(self.updates)
+        return metrics
+
+    def _fit_values(self, obs: torch.Tensor, ret: torch.Tensor, cret: torch.Tensor) -> dict[str, float]:
+        B, mb = len(obs), self.cfg.value_minibatch
+        total = 0.0
+        for _ in range(self.cfg.value_epochs):
+            perm = torch.randperm(B, generator=self.generator)
+            for start in range(0, B, mb):
+                idx = perm[start : start + mb]
+                loss = (self.value(obs[idx]) - ret[idx]).square().mean()
+                loss = loss + (self.cost_value(obs[idx]) - cret[idx]).square().mean()
+                self.value_opt.zero_grad()
+                loss.backward()
+                self.value_opt.step()
+                total += float(loss) * len(idx)
+        return {"train/value_loss": total / (B * self.cfg.value_epochs)}
+
+    # ----- checkpoints ------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, optimisers, normaliser, generators and algorithm state; a batch in progress is
+        not saved (a resumed run starts a fresh batch)."""
+        return {
+            "policy": self.policy.state_dict(),
+            "value": self.value.state_dict(),
+            "cost_value": self.cost_value.state_dict(),
+            "value_opt": self.value_opt.state_dict(),
+            "policy_opt": None if self.policy_opt is None else self.policy_opt.state_dict(),
+            "obs_norm": self.obs_norm.state_dict(),
+            "generator": self.generator.get_state(),
+            "extra": dict(self.extra),
+            "updates": self.updates,
+            "torch_rng": torch.get_rng_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.policy.load_state_dict(state["policy"])
+        self.value.load_state_dict(state["value"])
+        self.cost_value.load_state_dict(state["cost_value"])
+        self.value_opt.load_state_dict(state["value_opt"])
+        if self.policy_opt is not None:
+            self.policy_opt.load_state_dict(state["policy_opt"])
+        self.obs_norm.load_state_dict(state["obs_norm"])
+        self.generator.set_state(state["generator"])
+        self.extra = dict(state["extra"])
+        self.updates = int(state["updates"])
+        torch.set_rng_state(state["torch_rng"])
+        self._clear()

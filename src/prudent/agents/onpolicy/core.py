@@ -1,0 +1,223 @@
+"""The on-policy core every model-free baseline shares: Gaussian MLP policy, reward and cost value
+networks, observation normalisation, GAE for reward and cost, and the second-order tools of the
+trust-region methods (Fisher-vector product, conjugate gradient, flat parameter vectors).
+
+Letters: T steps per env in a batch, N environments, B = T * N samples, O observation dims,
+A action dims, D policy parameters.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+from torch import nn
+
+from prudent.config import param
+
+
+@dataclass
+class OnPolicyConfig:
+    """Settings every on-policy algorithm has (CMBPO Table II where it gives them)."""
+
+    num_envs: int = param(1, "environments stepped together (gymnasium's vector API)")
+    steps_per_update: int = param(4000, "environment steps per policy update, over all environments")
+    policy_hidden: tuple[int, ...] = param((64, 64), "policy MLP hidden widths")
+    value_hidden: tuple[int, ...] = param((64, 64), "value MLP hidden widths (reward and cost)")
+    activation: Literal["tanh", "relu"] = param("tanh", "hidden activation")
+    log_std: Literal["independent", "learned"] = param("independent", "state-independent or learned log-std")
+    init_log_std: float = param(-0.5, "initial log-std of the policy")
+    gamma: float = param(0.99, "reward discount")
+    lam: float = param(0.95, "reward GAE lambda")
+    cost_gamma: float = param(0.99, "cost discount of the cost critic")
+    cost_lam: float = param(0.95, "cost GAE lambda")
+    value_lr: float = param(1e-3, "Adam learning rate of the value networks")
+    value_epochs: int = param(10, "passes over the batch per value update")
+    value_minibatch: int = param(64, "samples per value gradient step")
+    normalize_obs: bool = param(True, "running mean/std observation normalisation (saved with the policy)")
+    normalize_advantages: bool = param(True, "standardise reward advantages (cost advantages are centred)")
+    threads: int = param(2, "torch threads")
+
+    def __post_init__(self) -> None:
+        if self.num_envs < 1 or self.steps_per_update < self.num_envs:
+            raise ValueError("num_envs must be >= 1 and steps_per_update >= num_envs")
+
+
+def mlp(sizes: list[int], activation: str) -> nn.Sequential:
+    act = {"tanh": nn.Tanh, "relu": nn.ReLU}[activation]
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(itertools.pairwise(sizes)):
+        layers.append(nn.Linear(a, b))
+        if i < len(sizes) - 2:
+            layers.append(act())
+    return nn.Sequential(*layers)
+
+
+class GaussianPolicy(nn.Module):
+    """pi(a|s) = N(mu(s), diag(exp(log_std)^2)) on normalised observations (N, O) -> (N, A)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg: OnPolicyConfig) -> None:
+        super().__init__()
+        self.learned_std = cfg.log_std == "learned"
+        out = 2 * act_dim if self.learned_std else act_dim
+        self.net = mlp([obs_dim, *cfg.policy_hidden, out], cfg.activation)
+        self.log_std = nn.Parameter(torch.full((act_dim,), cfg.init_log_std), requires_grad=not self.learned_std)
+        self.act_dim = act_dim
+        if self.learned_std:
+            with torch.no_grad():
+                self.net[-1].bias[act_dim:] = cfg.init_log_std
+
+    def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
+        out = self.net(obs)
+        if self.learned_std:
+            mean, log_std = out[..., : self.act_dim], out[..., self.act_dim :].clamp(-20.0, 2.0)
+        else:
+            mean, log_std = out, self.log_std.expand_as(out)
+        return torch.distributions.Normal(mean, log_std.exp())
+
+    def log_prob(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return self.distribution(obs).log_prob(act).sum(-1)
+
+
+def gaussian_kl(old: torch.distributions.Normal, new: torch.distributions.Normal) -> torch.Tensor:
+    """KL(old || new) per sample, summed over action dims: (B,)."""
+    return torch.distributions.kl_divergence(old, new).sum(-1)
+
+
+class ValueNet(nn.Module):
+    """V(s) on normalised observations: (B, O) -> (B,)."""
+
+    def __init__(self, obs_dim: int, cfg: OnPolicyConfig) -> None:
+        super().__init__()
+        self.net = mlp([obs_dim, *cfg.value_hidden, 1], cfg.activation)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs).squeeze(-1)
+
+
+class RunningNormalizer:
+    """Running mean and variance of observations (Chan's parallel update); `normalize` clips to +-10.
+
+    (The dynamics models' normaliser fits once per dataset; a policy's must follow its data.)
+    """
+
+    def __init__(self, dim: int, enabled: bool = True) -> None:
+        self.enabled = enabled
+        self.count = 1e-4
+        self.mean = np.zeros(dim)
+        self.var = np.ones(dim)
+
+    def update(self, x: np.ndarray) -> None:
+        if not self.enabled:
+            return
+        x = np.asarray(x, np.float64).reshape(-1, self.mean.shape[0])
+        n, mean, var = len(x), x.mean(0), x.var(0)
+        delta, total = mean - self.mean, self.count + len(x)
+        self.mean = self.mean + delta * n / total
+        self.var = (self.var * self.count + var * n + delta**2 * self.count * n / total) / total
+        self.count = total
+
+    def normalize(self, x: np.ndarray | torch.Tensor) -> torch.Tensor:
+        x = torch.as_tensor(x, dtype=torch.float32)
+        if not self.enabled:
+            return x
+        mean = torch.as_tensor(self.mean, dtype=torch.float32)
+        std = torch.as_tensor(np.sqrt(self.var) + 1e-8, dtype=torch.float32)
+        return ((x - mean) / std).clamp(-10.0, 10.0)
+
+    def state_dict(self) -> dict:
+        return {"count": self.count, "mean": self.mean.copy(), "var": self.var.copy(), "enabled": self.enabled}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.count, self.mean, self.var = state["count"], state["mean"].copy(), state["var"].copy()
+        self.enabled = state["enabled"]
+
+
+def gae(
+    rewards: np.ndarray,
+    values: np.ndarray,
+    next_values: np.ndarray,
+    terminated: np.ndarray,
+    done: np.ndarray,
+    gamma: float,
+    lam: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised advantage estimation over (T, N) arrays; returns (advantages, value targets).
+
+    next_values[t] is V of the state after step t (the final state of an episode that ended at t).
+    A terminated step bootstraps with 0; a truncated one (done but not terminated) with
+    next_values; the recursion never crosses an episode boundary (done). The last step of the
+    batch bootstraps with next_values when its episode continues.
+    """
+    T = len(rewards)
+    adv = np.zeros_like(rewards, dtype=np.float64)
+    running = np.zeros(rewards.shape[1:], dtype=np.float64)
+    for t in reversed(range(T)):
+        delta = rewards[t] + gamma * next_values[t] * (1.0 - terminated[t]) - values[t]
+        running = delta + gamma * lam * (1.0 - done[t]) * running
+        adv[t] = running
+    return adv, adv + values
+
+
+# ----- flat parameters and second-order tools (TRPO, CPO) -----------------------------------------
+def flat_params(module: nn.Module) -> torch.Tensor:
+    return torch.cat([p.data.reshape(-1) for p in module.parameters() if p.requires_grad])
+
+
+def set_flat_params(module: nn.Module, flat: torch.Tensor) -> None:
+    offset = 0
+    for p in module.parameters():
+        if p.requires_grad:
+            n = p.numel()
+            p.data.copy_(flat[offset : offset + n].view_as(p))
+            offset += n
+
+
+def flat_grad(output: torch.Tensor, module: nn.Module, create_graph: bool = False) -> torch.Tensor:
+    params = [p for p in module.parameters() if p.requires_grad]
+    grads = torch.autograd.grad(output, params, create_graph=create_graph, allow_unused=True)
+    return torch.cat(
+        [(g if g is not None else torch.zeros_like(p)).reshape(-1) for g, p in zip(grads, params, strict=True)]
+    )
+
+
+def fisher_vector_product(
+    policy: GaussianPolicy, obs: torch.Tensor, old: torch.distributions.Normal, damping: float
+) -> Callable[[torch.Tensor], torch.Tensor]:
+    """v -> (H + damping I) v, H the Hessian of the mean KL(old || pi_theta) at theta = old (D,)."""
+    kl = gaussian_kl(old, policy.distribution(obs)).mean()
+    grad = flat_grad(kl, policy, create_graph=True)
+
+    def product(v: torch.Tensor) -> torch.Tensor:
+        params = [q for q in policy.parameters() if q.requires_grad]
+        hv = torch.autograd.grad((grad * v).sum(), params, retain_graph=True, allow_unused=True)
+        flat = torch.cat(
+            [(h if h is not None else torch.zeros_like(q)).reshape(-1) for h, q in zip(hv, params, strict=True)]
+        )
+        return flat + damping * v
+
+    return product
+
+
+def conjugate_gradient(
+    matvec: Callable[[torch.Tensor], torch.Tensor], b: torch.Tensor, iterations: int = 10, tol: float = 1e-10
+) -> torch.Tensor:
+    """Approximately solve A x = b for symmetric positive definite A given only v -> A v."""
+    x = torch.zeros_like(b)
+    r, p = b.clone(), b.clone()
+    rr = r @ r
+    for _ in range(iterations):
+        if rr < tol:
+            break
+        ap = matvec(p)
+        alpha = rr / (p @ ap)
+        x += alpha * p
+        r -= alpha * ap
+        rr_new = r @ r
+        p = r + (rr_new / rr) * p
+        rr = rr_new
+    return x

@@ -1,0 +1,38 @@
+"""The Lagrange multiplier of the -Lag baselines, from `prudent.safety`, kept in the agent's state."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from prudent.config import param
+from prudent.safety.controllers import LagrangeMultiplier, PIDLagrangian
+
+
+@dataclass
+class LagrangeConfig:
+    """lambda >= 0, updated once per policy update from the mean real episode cost J_c."""
+
+    init: float = param(0.0, "initial multiplier")
+    lr: float = param(0.05, "gradient-ascent step on (J_c - limit)")
+    pid: bool = param(False, "PID-Lagrangian (Stooke et al. 2020) instead of gradient ascent")
+    kp: float = param(0.1, "PID: proportional gain")
+    ki: float = param(0.01, "PID: integral gain")
+    kd: float = param(0.0, "PID: derivative gain")
+
+
+def update_multiplier(agent, cfg: LagrangeConfig, episode_cost: float) -> float:
+    """Move the agent's multiplier with this batch's mean episode cost; returns lambda."""
+    if "lagrange" not in agent.extra:
+        agent.extra["lagrange"] = (
+            PIDLagrangian(cfg.kp, cfg.ki, cfg.kd, limit=agent.cost_limit)
+            if cfg.pid
+            else LagrangeMultiplier(cfg.init, cfg.lr, agent.cost_limit)
+        )
+    return agent.extra["lagrange"].update(episode_cost)
+
+
+def lagrangian_advantage(batch: dict[str, torch.Tensor], lam: float) -> torch.Tensor:
+    """(A_r - lambda A_c) / (1 + lambda): the penalised advantage, scaled to stay comparable."""
+    return (batch["adv"] - lam * batch["cost_adv"]) / (1.0 + lam)
