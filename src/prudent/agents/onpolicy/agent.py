@@ -156,7 +156,7 @@ class OnPolicyAgent:
                 self.value_opt.zero_grad()
                 loss.backward()
                 self.value_opt.step()
-                total += float(loss) * len(idx)
+                total += float(loss.detach()) * len(idx)
         return {"train/value_loss": total / (B * self.cfg.value_epochs)}
 
     # ----- checkpoints ------------------------------------------------------------------------

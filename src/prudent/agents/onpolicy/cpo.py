@@ -63,8 +63,9 @@ def cpo_step(
     if case == 3:
         lam = (q / (2 * target_kl)) ** 0.5
         return v / (lam + EPS), 3
-    # cases 1 and 2: maximise the dual over lambda on the two pieces split at r / c
-    split = r / c if c != 0 else float("inf")
+    # cases 1 and 2: maximise the dual over lambda on its two pieces, nu > 0 (lambda c + r > 0) or
+    # nu = 0, which meet at lambda = -r / c (with g the reward gradient, nu* = (lambda c + r)_+ / s)
+    split = -r / c if c != 0 else float("inf")
     piece_a, piece_b = ((0.0, split), (split, float("inf"))) if c < 0 else ((split, float("inf")), (0.0, split))
 
     def clip(x: float, lo_hi: tuple[float, float]) -> float:
@@ -74,13 +75,13 @@ def cpo_step(
     lam_b = clip((q / (2 * target_kl)) ** 0.5, piece_b)
 
     def dual_a(lam: float) -> float:
-        return -0.5 * (A / (lam + EPS) + B * lam) - r * c / (s + EPS)
+        return -0.5 * (A / (lam + EPS) + B * lam) + r * c / (s + EPS)
 
     def dual_b(lam: float) -> float:
         return -0.5 * (q / (lam + EPS) + 2 * target_kl * lam)
 
     lam = lam_a if dual_a(lam_a) >= dual_b(lam_b) else lam_b
-    nu = max(0.0, lam * c - r) / (s + EPS)
+    nu = max(0.0, lam * c + r) / (s + EPS)
     return (v - nu * w) / (lam + EPS), case
 
 
@@ -97,7 +98,7 @@ def cpo_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
     c = (float(batch["episode_cost"]) - agent.cost_limit) / max(float(batch["episode_length"]), 1.0)
     hvp = fisher_vector_product(agent.policy, obs, old, cfg.cg_damping)
     step, case = cpo_step(g, b, c, hvp, cfg.target_kl, cfg.cg_iterations)
-    reward_before, cost_before = float(reward_loss), float(cost_loss)
+    reward_before, cost_before = float(reward_loss.detach()), float(cost_loss.detach())
 
     def acceptable() -> bool:
         with torch.no_grad():

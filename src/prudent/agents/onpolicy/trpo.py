@@ -66,7 +66,7 @@ def natural_gradient_update(agent, batch: dict[str, torch.Tensor], adv: torch.Te
     hvp = fisher_vector_product(agent.policy, obs, old, cfg.cg_damping)
     direction = conjugate_gradient(hvp, g, cfg.cg_iterations)
     step = torch.sqrt(2 * cfg.target_kl / (direction @ hvp(direction) + 1e-8)) * direction
-    before = float(loss)
+    before = float(loss.detach())
 
     def improves() -> bool:
         return float(surrogate(agent, batch, adv)) > before

@@ -1,0 +1,195 @@
+"""The on-policy core and algorithms: CG, Fisher-vector products, GAE, the CPO step, the multiplier,
+the vectorised loop, and a short training run with resume."""
+
+import numpy as np
+import pytest
+import scipy.optimize
+import torch
+
+from prudent import envs
+from prudent.agents.onpolicy.core import (
+    GaussianPolicy,
+    OnPolicyConfig,
+    conjugate_gradient,
+    fisher_vector_product,
+    flat_params,
+    gae,
+    gaussian_kl,
+    set_flat_params,
+)
+from prudent.agents.onpolicy.cpo import cpo_step
+from prudent.agents.onpolicy.lagrange import LagrangeConfig, update_multiplier
+from prudent.train.loop import _run_episode, _vector_episodes, resolve_config, train
+from prudent.train.rundir import read_progress
+
+
+def spd(n, seed=0):
+    a = torch.randn(n, n, generator=torch.Generator().manual_seed(seed), dtype=torch.float64)
+    return a @ a.T + 0.5 * torch.eye(n, dtype=torch.float64)
+
+
+def test_conjugate_gradient_solves_a_known_spd_system():
+    H, b = spd(8), torch.arange(1.0, 9.0, dtype=torch.float64)
+    x = conjugate_gradient(lambda v: H @ v, b, iterations=8, tol=0.0)
+    np.testing.assert_allclose(x.numpy(), np.linalg.solve(H.numpy(), b.numpy()), rtol=1e-6, atol=1e-8)
+
+
+def test_fisher_vector_product_matches_the_explicit_kl_hessian():
+    torch.manual_seed(0)
+    cfg = OnPolicyConfig(policy_hidden=(3,), log_std="learned")
+    policy = GaussianPolicy(2, 2, cfg).double()
+    obs = torch.randn(5, 2, dtype=torch.float64)
+    with torch.no_grad():
+        old = policy.distribution(obs)
+    theta = flat_params(policy).clone()
+
+    names = [n for n, p in policy.named_parameters() if p.requires_grad]  # the MLP's (log-std is learned by it)
+    shapes = [p.shape for p in policy.parameters() if p.requires_grad]
+    assert all(n.startswith("net.") for n in names)
+
+    def mean_kl(flat):
+        params, offset = {}, 0
+        for name, shape in zip(names, shapes, strict=True):
+            params[name[4:]] = flat[offset : offset + shape.numel()].view(shape)
+            offset += shape.numel()
+        out = torch.func.functional_call(policy.net, params, (obs,))
+        new = torch.distributions.Normal(out[:, :2], out[:, 2:].clamp(-20, 2).exp())
+        return gaussian_kl(old, new).mean()
+
+    hessian = torch.autograd.functional.hessian(mean_kl, theta)
+    v = torch.randn(theta.shape, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    product = fisher_vector_product(policy, obs, old, damping=0.1)(v)
+    np.testing.assert_allclose(product.detach().numpy(), (hessian @ v + 0.1 * v).numpy(), rtol=1e-6, atol=1e-9)
+    set_flat_params(policy, theta)
+
+
+def test_gae_by_hand_with_a_termination_and_a_truncation():
+    # one env, 4 steps: episode A = steps 0-1 (terminated at 1), episode B = steps 2-3 (truncated at 3)
+    r = np.array([[1.0], [2.0], [0.5], [1.0]])
+    v = np.array([[0.5], [0.4], [0.3], [0.2]])
+    v_next = np.array([[0.4], [9.0], [0.2], [0.7]])  # 9.0 follows a termination and must be ignored
+    terminated = np.array([[0.0], [1.0], [0.0], [0.0]])
+    done = np.array([[0.0], [1.0], [0.0], [1.0]])
+    g, lam = 0.9, 0.5
+    adv, ret = gae(r, v, v_next, terminated, done, g, lam)
+    d3 = 1.0 + g * 0.7 - 0.2  # truncated: bootstrap with V(final state)
+    d2 = 0.5 + g * 0.2 - 0.3
+    d1 = 2.0 - 0.4  # terminated: no bootstrap
+    d0 = 1.0 + g * 0.4 - 0.5
+    expected = [d0 + g * lam * d1, d1, d2 + g * lam * d3, d3]  # the recursion stops at the boundary (step 1)
+    np.testing.assert_allclose(adv[:, 0], expected)
+    np.testing.assert_allclose(ret, adv + v)
+
+
+def _solve_trust_region_qp(g, b, c, H, delta):
+    """max g^T x s.t. 1/2 x^T H x <= delta and c + b^T x <= 0, by SLSQP from several starts."""
+    best = None
+    for x0 in (np.zeros(len(g)), -b / np.linalg.norm(b) * 0.1, g / np.linalg.norm(g) * 0.1):
+        res = scipy.optimize.minimize(
+            lambda x: -g @ x,
+            x0,
+            jac=lambda x: -g,
+            constraints=[
+                {"type": "ineq", "fun": lambda x: delta - 0.5 * x @ H @ x, "jac": lambda x: -(H @ x)},
+                {"type": "ineq", "fun": lambda x: -(c + b @ x), "jac": lambda x: -b},
+            ],
+            method="SLSQP",
+            options={"ftol": 1e-12, "maxiter": 500},
+        )
+        if res.success and (best is None or res.fun < best.fun):
+            best = res
+    return best.x
+
+
+@pytest.mark.parametrize(("c", "expected_case"), [(-0.05, 2), (0.05, 1), (-2.0, 3)])
+def test_cpo_step_solves_the_linearised_problem(c, expected_case):
+    H = spd(4, seed=3)
+    g = torch.tensor([1.0, 0.5, -0.3, 0.2], dtype=torch.float64)
+    b = torch.tensor([0.8, -0.2, 0.4, 0.1], dtype=torch.float64)
+    delta = 0.01
+    x, case = cpo_step(g, b, c, lambda v: H @ v, delta, cg_iterations=4)
+    assert case == expected_case
+    assert float(0.5 * x @ H @ x) <= delta * (1 + 1e-4)  # KL bound
+    assert c + float(b @ x) <= 1e-6  # the linearised cost constraint
+    reference = _solve_trust_region_qp(g.numpy(), b.numpy(), c, H.numpy(), delta)
+    assert float(g @ x) == pytest.approx(float(g.numpy() @ reference), rel=1e-3, abs=1e-6)
+
+
+def test_cpo_recovers_when_the_trust_region_holds_no_feasible_point():
+    H = spd(4, seed=3)
+    g = torch.tensor([1.0, 0.5, -0.3, 0.2], dtype=torch.float64)
+    b = torch.tensor([0.8, -0.2, 0.4, 0.1], dtype=torch.float64)
+    delta, c = 0.01, 5.0
+    x, case = cpo_step(g, b, c, lambda v: H @ v, delta, cg_iterations=4)
+    assert case == 0
+    assert float(0.5 * x @ H @ x) == pytest.approx(delta, rel=1e-4)  # on the trust region's boundary
+    s = float(b @ torch.linalg.solve(H, b))
+    assert float(b @ x) == pytest.approx(-((2 * delta * s) ** 0.5), rel=1e-4)  # the steepest cost decrease
+
+
+class _Holder:
+    def __init__(self, limit):
+        self.extra, self.cost_limit = {}, limit
+
+
+@pytest.mark.parametrize("pid", [False, True])
+def test_lagrange_multiplier_rises_over_the_limit_and_falls_to_zero_under_it(pid):
+    agent, cfg = _Holder(limit=10.0), LagrangeConfig(lr=0.1, pid=pid, kp=0.05, ki=0.05)
+    rising = [update_multiplier(agent, cfg, 25.0) for _ in range(5)]
+    assert all(b > a for a, b in zip(rising, rising[1:], strict=False)) and rising[0] > 0
+    falling = [update_multiplier(agent, cfg, 0.0) for _ in range(60)]
+    assert falling[-1] == 0.0 and min(falling) >= 0.0
+
+
+class _Scripted:
+    """A deterministic policy straight at the goal (1, 0), through the hazard, for one env or a batch."""
+
+    vectorized = True
+
+    def __init__(self):
+        self.final = []
+
+    def act(self, obs):
+        obs = np.asarray(obs)
+        return np.clip(3.0 * (np.array([1.0, 0.0]) - obs[..., :2]) - obs[..., 2:], -1, 1)
+
+    def observe(self, *args, **kwargs):
+        pass
+
+    def observe_batch(self, obs, action, reward, cost, next_obs, terminated, truncated):
+        done = np.logical_or(terminated, truncated)
+        self.final += [next_obs[i] for i in np.flatnonzero(done)]
+
+
+def test_vector_episodes_match_single_env_episodes_costs_included():
+    agent = _Scripted()
+    vector = _vector_episodes(lambda: envs.make("ToySinkhole-v0"), 3, agent, 7, 0, 1.0)
+    got = sorted(next(vector) for _ in range(3))
+    vector.close()
+    from prudent.seeding import derive_seed
+
+    env = envs.make("ToySinkhole-v0")
+    want = sorted(_run_episode(env, agent, derive_seed(7, 1, i), 1.0) for i in range(3))
+    np.testing.assert_allclose(np.array(got), np.array(want))
+    assert any(c > 0 for _, c, _ in want)  # the comparison covers costs, not only zeros
+    assert len(agent.final) == 3 and all(np.isfinite(f).all() for f in agent.final)
+
+
+def test_ppo_lag_trains_vectorised_and_resumes(tmp_path):
+    overrides = [
+        "tensorboard=false",
+        "episodes=8",
+        "agent.num_envs=2",
+        "agent.steps_per_update=400",
+        "agent.value_epochs=2",
+        "agent.epochs=2",
+    ]
+    cfg, agent = resolve_config("ppo-lag", "ToyPointHazard-v0", overrides=overrides)
+    train(tmp_path / "run", cfg, agent, progress=False)
+    cfg, agent = resolve_config(
+        "ppo-lag", "ToyPointHazard-v0", overrides=[*overrides[:1], "episodes=12", *overrides[2:]]
+    )
+    train(tmp_path / "run", cfg, agent, resume=True, progress=False)
+    progress = read_progress(tmp_path / "run" / "progress.csv")
+    assert len(progress["episode"]) == 12 and list(progress["episode"]) == list(range(1, 13))
+    assert "lagrange" in progress and np.nanmax(progress["lagrange"]) >= 0
