@@ -1,6 +1,8 @@
 """The on-policy core and algorithms: CG, Fisher-vector products, GAE, the CPO step, the multiplier,
 the vectorised loop, and a short training run with resume."""
 
+import itertools
+
 import numpy as np
 import pytest
 import scipy.optimize
@@ -136,7 +138,7 @@ class _Holder:
 def test_lagrange_multiplier_rises_over_the_limit_and_falls_to_zero_under_it(pid):
     agent, cfg = _Holder(limit=10.0), LagrangeConfig(lr=0.1, pid=pid, kp=0.05, ki=0.05)
     rising = [update_multiplier(agent, cfg, 25.0) for _ in range(5)]
-    assert all(b > a for a, b in zip(rising, rising[1:], strict=False)) and rising[0] > 0
+    assert all(b > a for a, b in itertools.pairwise(rising)) and rising[0] > 0
     falling = [update_multiplier(agent, cfg, 0.0) for _ in range(60)]
     assert falling[-1] == 0.0 and min(falling) >= 0.0
 
