@@ -1,17 +1,18 @@
 # MPC-CEM (the RCE paper's baseline): CEM on return - 500 * predicted unsafe steps, ensemble-mean dynamics.
 agent:
-  # authors' run.py: random 50-step episodes seed the buffer (not counted; REFERENCE.md: 1,000), refit every 10 episodes
+  # random 50-step episodes seed the buffer, not counted (REFERENCE.md: 1,000); refit after every
+  # episode (the paper's Algorithm 3; the authors' run.py refits every 10)
   pretrain_episodes: 1000
   pretrain_steps: 50
   random_episodes: 0
-  train_every: 10
+  train_every: 1
   dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], subset: random, subset_fraction: 0.8, max_epochs: 70}
   planner:
     samples: 500
     elites: 12
     iterations: 8
     horizon: 8
-    epsilon: 0.01
+    epsilon: 0.000625  # the paper's 'sum of elite variances < 0.01' over H x A = 8 x 2 entries, as a mean
     output: best
     rule: top_k
     cost_penalty: 500.0

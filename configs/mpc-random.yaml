@@ -1,10 +1,11 @@
 # MPC-random (the RCE paper's baseline): 5000 uniform sequences scored by return - 500 * unsafe steps.
 agent:
-  # authors' run.py: random 50-step episodes seed the buffer (not counted; REFERENCE.md: 1,000), refit every 10 episodes
+  # random 50-step episodes seed the buffer, not counted (REFERENCE.md: 1,000); refit after every
+  # episode (the paper's Algorithm 3; the authors' run.py refits every 10)
   pretrain_episodes: 1000
   pretrain_steps: 50
   random_episodes: 0
-  train_every: 10
+  train_every: 1
   dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], subset: random, subset_fraction: 0.8, max_epochs: 70}
   planner:
     optimizer: random

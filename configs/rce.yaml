@@ -2,11 +2,12 @@
 # subsets; LightGBM cost classifier; cost = sum_t 0.4^t max over members 1[unsafe], feasible iff 0;
 # 500 samples, 8 iterations, 12 elites (5 feasible at least), smoothing 0.1, stop at variance 0.01.
 agent:
-  # authors' run.py: random 50-step episodes seed the buffer (not counted; REFERENCE.md: 1,000), refit every 10 episodes
+  # random 50-step episodes seed the buffer, not counted (REFERENCE.md: 1,000); refit after every
+  # episode (the paper's Algorithm 3; the authors' run.py refits every 10)
   pretrain_episodes: 1000
   pretrain_steps: 50
   random_episodes: 0
-  train_every: 10
+  train_every: 1
   dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], subset: random, subset_fraction: 0.8, max_epochs: 70}
   planner:
     samples: 500
@@ -14,7 +15,7 @@ agent:
     min_feasible: 5
     iterations: 8
     horizon: 8
-    epsilon: 0.01
+    epsilon: 0.000625  # the paper's 'sum of elite variances < 0.01' over H x A = 8 x 2 entries, as a mean
     output: best
     rule: constrained
     cost_threshold: 0.0

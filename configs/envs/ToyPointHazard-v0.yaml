@@ -16,6 +16,6 @@ mpc:
 pets: {agent: {planner: {iterations: 4, elites: 20}}}
 ccem: {agent: {planner: {iterations: 4, elites: 20}}}
 cap: {agent: {planner: {iterations: 4, elites: 20}}}
-rce: {agent: {planner: {iterations: 4}}}
-mpc-cem: {agent: {planner: {iterations: 4}}}
+rce: {agent: {planner: {iterations: 4, epsilon: 0.01}}}  # the recorded toy runs stop on the mean variance
+mpc-cem: {agent: {planner: {iterations: 4, epsilon: 0.01}}}
 mpc-random: {agent: {planner: {samples: 2000}}}
