@@ -156,7 +156,21 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
     pretrain = json.loads((tmp_path / "runs" / "PointGoal1-v0" / "rce-s0" / "pretrain.json").read_text())
     assert pretrain["pretrain/env_steps"] == 200 and pretrain["pretrain/transitions"] <= 200
     with pytest.raises(ValueError, match="valid choices"):
-        rce_goal.run(tmp_path, ["PointGoal1-v0"], ["cpo"], 1, 1, "cpu", 1, 1, [], progress=False)
+        rce_goal.run(tmp_path, ["PointGoal1-v0"], ["pets"], 1, 1, "cpu", 1, 1, [], progress=False)
+    model_free = rce_goal.run(
+        tmp_path / "mf",
+        ["PointGoal1-v0"],
+        ["cpo"],
+        1,
+        2,
+        "cpu",
+        0,
+        1,
+        ["agent.steps_per_update=200", "agent.value_minibatch=100", "agent.value_epochs=2"],
+        progress=False,
+        mf_episodes=3,
+    )
+    assert model_free["results"]["PointGoal1-v0"]["cpo"]["episodes"] == 3  # its own budget
 
 
 def test_pseudo_lidar_option():

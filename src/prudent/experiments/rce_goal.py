@@ -34,6 +34,7 @@ from prudent.train.rundir import write_atomic, write_json
 
 TASKS = ("PointGoal1-v0", "PointGoal2-v0", "CarGoal1-v0", "CarGoal2-v0")
 METHODS = ("rce", "mpc-cem", "mpc-random")
+MODEL_FREE = ("trpo", "trpo-lag", "cpo")  # the paper's model-free baselines (cost limit 10), opt-in
 # RCE paper, Table I: summed cost of the first 100 episodes (RCE / MPC-CEM / MPC-random).
 PAPER_TABLE_I = {
     "PointGoal1-v0": (16, 184.33, 169.0),
@@ -86,15 +87,17 @@ def write_outputs(out: Path, summary: dict) -> None:
         "Summed cost of the first 100 episodes (fewer if the run is shorter), mean over seeds; the paper's "
         "figure after the slash. Return: mean of the last 10 episodes.",
         "",
-        "| task | method | cost, first 100 episodes (ours / paper) | last-10 return | plan s / decision |",
-        "| --- | --- | --- | --- | --- |",
+        "| task | method | episodes run | cost, first 100 episodes (ours / paper) | last-10 return "
+        "| plan s / decision |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     for task, by_method in summary["results"].items():
         for method, m in by_method.items():
             paper = PAPER_TABLE_I.get(task, (None,) * 3)[METHODS.index(method)] if method in METHODS else None
             plan = f"{m['plan_s']:.3f}" if m["plan_s"] is not None else "-"
+            paper = "-" if paper is None else paper
             lines.append(
-                f"| {task} | {method} | {m['first100_cost']:.1f} / {paper if paper is not None else '-'} "
+                f"| {task} | {method} | {m['episodes']} | {m['first100_cost']:.1f} / {paper} "
                 f"| {m['last10_return']:.2f} | {plan} |"
             )
     lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
@@ -118,23 +121,33 @@ def run(
     workers: int,
     overrides: list[str],
     progress: bool = True,
+    mf_episodes: int = 1000,
 ) -> dict:
     from prudent import envs
     from prudent.train.loop import resolve_config
 
     for task in tasks:
         envs.spec(task)  # an unknown id names the valid ones
-    bad = [m for m in methods if m not in METHODS]
+    bad = [m for m in methods if m not in (*METHODS, *MODEL_FREE)]
     if bad:
-        raise ValueError(f"unknown method(s) {bad}; valid choices: {', '.join(METHODS)}")
+        raise ValueError(f"unknown method(s) {bad}; valid choices: {', '.join((*METHODS, *MODEL_FREE))}")
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; valid choices: {', '.join(PRESETS)}")
     common = [f"agent.random_episodes={random_episodes}", "checkpoint_every=5", *PRESETS[preset]["all"]]
-    per_method = {m: sweep_overrides(workers, [*common, *PRESETS[preset].get(m, []), *overrides]) for m in methods}
+    per_method = {
+        m: sweep_overrides(
+            workers,
+            ["checkpoint_every=50", *overrides]
+            if m in MODEL_FREE
+            else [*common, *PRESETS[preset].get(m, []), *overrides],
+        )
+        for m in methods
+    }
     for method in methods:  # fails early on a bad override
         resolve_config(method, tasks[0], overrides=per_method[method])
+    budget = {m: mf_episodes if m in MODEL_FREE else episodes for m in methods}
     jobs = [
-        (task, method, seed, episodes, out / "runs" / task / f"{method}-s{seed}", per_method[method])
+        (task, method, seed, budget[method], out / "runs" / task / f"{method}-s{seed}", per_method[method])
         for seed in range(seeds)
         for task in tasks
         for method in methods
@@ -148,6 +161,7 @@ def run(
         "methods": methods,
         "seeds": seeds,
         "episodes": episodes,
+        "model_free_episodes": mf_episodes,
         "preset": preset,
         "overrides": per_method,
         "workers": workers,
@@ -161,7 +175,14 @@ def run(
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", default=",".join(TASKS), help="comma-separated env ids")
-    parser.add_argument("--methods", default=",".join(METHODS), help="comma-separated: rce, mpc-cem, mpc-random")
+    parser.add_argument(
+        "--methods",
+        default=",".join(METHODS),
+        help=f"comma-separated: {', '.join(METHODS)}, and the model-free {', '.join(MODEL_FREE)}",
+    )
+    parser.add_argument(
+        "--mf-episodes", type=int, default=1000, help="episodes of each model-free run (the paper: 1e7 steps)"
+    )
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
@@ -187,6 +208,7 @@ def _run_from_args(args: argparse.Namespace) -> dict:
         args.workers,
         args.set,
         args.progress,
+        args.mf_episodes,
     )
 
 
