@@ -87,3 +87,7 @@ def test_cap_halfcheetah_experiment_end_to_end(tmp_path):
     assert "| cap |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
     with pytest.raises(ValueError, match="valid choices"):
         cap_halfcheetah.run(tmp_path, ["cpo"], 1, 1, "cpu", 1, [], progress=False)
+    mf = ["env_kwargs={episode_steps: 100}", "agent.steps_per_update=200", "agent.epochs=1"]
+    model_free = cap_halfcheetah.run(tmp_path / "mf", ["ppo-lag"], 1, 1, "cpu", 1, mf, progress=False, mf_episodes=3)
+    assert model_free["results"]["ppo-lag"]["episodes"] == 3
+    assert "| paper: ppo-lag (1M steps) | 1436.8 |" in (tmp_path / "mf" / "table.md").read_text()

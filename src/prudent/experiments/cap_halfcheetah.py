@@ -42,6 +42,7 @@ METHODS: dict[str, tuple[str, list[str]]] = {
     **{f"kappa-{k:g}": ("cap", ["agent.adaptive_kappa=false", f"agent.kappa={k:g}"]) for k in (0.1, 1.0, 10.0)},
     "pets": ("pets", []),
 }
+MODEL_FREE = ("ppo", "ppo-lag", "focops")  # the paper's model-free baselines, opt-in, own budget
 PRESETS: dict[str, list[str]] = {
     "paper": [],
     "cpu": [
@@ -57,6 +58,11 @@ PRESETS: dict[str, list[str]] = {
 # CAP paper, Table 1 (HalfCheetah, 100K steps): return, cost, violations. The fixed-kappa ablations
 # are reported as curves only (Fig. 3).
 PAPER_CAP = (1456.3, 144.3, 1.7)
+PAPER_MODEL_FREE = {  # method: {steps: (return, cost, violations)}
+    "ppo": {"100K": (670.2, 97.6, 0), "1M": (2791.3, 296.9, 378.0)},
+    "ppo-lag": {"100K": (670.2, 97.6, 0), "1M": (1436.8, 150.7, 108.0)},
+    "focops": {"100K": (456.0, 84.6, 0), "1M": (1591.4, 160.2, 202.8)},
+}
 LAST = 10
 
 
@@ -64,7 +70,8 @@ def summarize(out: Path, methods: list[str], seeds: int) -> dict:
     results = {}
     for method in methods:
         dirs = [out / "runs" / f"{method}-s{s}" for s in range(seeds)]
-        stack, runs = stacked_runs(dirs, ("return", "cost", "cum_violations", "kappa"))
+        columns = ("return", "cost", "cum_violations") + (() if method in MODEL_FREE else ("kappa",))
+        stack, runs = stacked_runs(dirs, columns)
         results[method] = {
             "episodes": stack["return"].shape[1],
             "last10_return": float(stack["return"][:, -LAST:].mean()),
@@ -95,8 +102,13 @@ def write_outputs(out: Path, summary: dict) -> None:
             f"| {per_seed} | {plan} |"
         )
     r, c, v = PAPER_CAP
+    lines.append(f"| paper: CAP (100 episodes) | {r} | {c} | {v} | | |")
+    for method, by_steps in PAPER_MODEL_FREE.items():
+        if method in summary["results"]:
+            lines += [
+                f"| paper: {method} ({steps} steps) | {r} | {c} | {v} | | |" for steps, (r, c, v) in by_steps.items()
+            ]
     lines += [
-        f"| paper: CAP (100 episodes) | {r} | {c} | {v} | | |",
         "",
         f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.",
         "",
@@ -125,23 +137,31 @@ def run(
     workers: int,
     overrides: list[str],
     progress: bool = True,
+    mf_episodes: int = 100,
 ) -> dict:
     from prudent import envs
     from prudent.train.loop import resolve_config
 
-    unknown = [m for m in methods if m not in METHODS]
+    unknown = [m for m in methods if m not in (*METHODS, *MODEL_FREE)]
     if unknown:
-        raise ValueError(f"unknown method(s) {unknown}; valid choices: {', '.join(METHODS)}")
+        raise ValueError(f"unknown method(s) {unknown}; valid choices: {', '.join((*METHODS, *MODEL_FREE))}")
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; valid choices: {', '.join(PRESETS)}")
+    algo = {m: m if m in MODEL_FREE else METHODS[m][0] for m in methods}
     per_method = {
-        m: sweep_overrides(workers, ["checkpoint_every=1", *PRESETS[preset], *METHODS[m][1], *overrides])
+        m: sweep_overrides(
+            workers,
+            ["checkpoint_every=10", *overrides]
+            if m in MODEL_FREE
+            else ["checkpoint_every=1", *PRESETS[preset], *METHODS[m][1], *overrides],
+        )
         for m in methods
     }
     for method in methods:  # fails early on a bad override
-        resolve_config(METHODS[method][0], ENV_ID, overrides=per_method[method])
+        resolve_config(algo[method], ENV_ID, overrides=per_method[method])
+    budget = {m: mf_episodes if m in MODEL_FREE else episodes for m in methods}
     jobs = [
-        (ENV_ID, METHODS[m][0], seed, episodes, out / "runs" / f"{m}-s{seed}", per_method[m])
+        (ENV_ID, algo[m], seed, budget[m], out / "runs" / f"{m}-s{seed}", per_method[m])
         for seed in range(seeds)
         for m in methods
     ]
@@ -154,6 +174,7 @@ def run(
         "methods": methods,
         "seeds": seeds,
         "episodes": episodes,
+        "model_free_episodes": mf_episodes,
         "preset": preset,
         "overrides": per_method,
         "workers": workers,
@@ -167,7 +188,14 @@ def run(
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated: {', '.join(METHODS)}")
+    parser.add_argument(
+        "--methods",
+        default=",".join(METHODS),
+        help=f"comma-separated: {', '.join(METHODS)}, and the model-free {', '.join(MODEL_FREE)}",
+    )
+    parser.add_argument(
+        "--mf-episodes", type=int, default=100, help="episodes of each model-free run (the paper: 100 and 1,000)"
+    )
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=100, help="1000-step episodes per run (the paper: 100)")
     parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
@@ -178,7 +206,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _run_from_args(args: argparse.Namespace) -> dict:
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    return run(args.out, methods, args.seeds, args.episodes, args.preset, args.workers, args.set, args.progress)
+    return run(
+        args.out,
+        methods,
+        args.seeds,
+        args.episodes,
+        args.preset,
+        args.workers,
+        args.set,
+        args.progress,
+        args.mf_episodes,
+    )
 
 
 SPEC = ExperimentSpec(
