@@ -77,6 +77,7 @@ class MPCConfig:
     random_episodes: int = param(1, "first episodes acting uniformly at random (counted as training episodes)")
     pretrain_episodes: int = param(0, "short random episodes collected and fitted on before training, not counted")
     pretrain_steps: int = param(50, "decisions per pretraining episode at most")
+    pretrain_epochs: int = param(0, "epochs at most of the fit after pretraining (0: dynamics.max_epochs)")
     train_every: int = param(1, "episodes between model refits")
     kappa: float = param(0.0, "CAP's penalty scale (initial value when adaptive)")
     kappa_lr: float = param(0.1, "CAP's kappa learning rate, per episode")
@@ -226,7 +227,7 @@ class MPCAgent:
                 if terminated or truncated:
                     break
         collected = time.perf_counter() - start
-        metrics = self.fit()
+        metrics = self.fit(max_epochs=cfg.pretrain_epochs or None)
         return {
             "pretrain/transitions": float(len(self.buffer["obs"])),
             "pretrain/env_steps": float(steps),
@@ -265,9 +266,9 @@ class MPCAgent:
     def data(self) -> dict[str, torch.Tensor]:
         return {k: torch.from_numpy(np.stack(v)) for k, v in self.buffer.items()}
 
-    def fit(self) -> dict[str, float]:
+    def fit(self, max_epochs: int | None = None) -> dict[str, float]:
         d = self.data()
-        metrics = self.dynamics.fit(d["obs"], d["act"], d["next_obs"], d["reward"], d["cost"])
+        metrics = self.dynamics.fit(d["obs"], d["act"], d["next_obs"], d["reward"], d["cost"], max_epochs)
         if self.lightgbm is not None:
             self.lightgbm.safe = self.lightgbm.unsafe = None
             self.lightgbm.add(d["next_obs"].numpy(), d["cost"].numpy())

@@ -12,7 +12,8 @@ pretraining data) and refits every 10 episodes, as the authors' code does.
 Presets: `paper` runs the methods' own presets (configs/rce.yaml etc.: 4 x (3 x 1024) members,
 500 samples x 8 iterations, MPC-random 5,000 samples, LightGBM of 400 trees on the raw state).
 `cpu` keeps each method and shrinks it, chosen by measurement (docs/results/rce-goal.md) so that an
-episode takes seconds on two cores: members of 3 x 200 with at most 15 epochs per fit, 300 samples
+episode takes seconds on two cores: members of 3 x 200 fitted for at most 30 epochs after
+pretraining and 5 per refit (warm-started), 300 samples
 x 5 iterations with 10 elites, MPC-random 1,500 samples, LightGBM of 100 trees whose features add
 the distance of every egocentric point (goal, vases, hazards) to the raw state. `table.md` says
 which preset ran.
@@ -48,7 +49,8 @@ PRESETS: dict[str, dict[str, list[str]]] = {
     "cpu": {
         "all": [
             "agent.dynamics.hidden=[200, 200, 200]",
-            "agent.dynamics.max_epochs=15",
+            "agent.dynamics.max_epochs=5",
+            "agent.pretrain_epochs=30",
             "agent.lightgbm.n_estimators=100",
             "agent.lightgbm.distance_features=true",
         ],

@@ -147,8 +147,10 @@ class EnsembleDynamics(nn.Module):
         next_obs: torch.Tensor,
         reward: torch.Tensor | None = None,
         cost: torch.Tensor | None = None,
+        max_epochs: int | None = None,
     ) -> dict[str, float]:
-        """Train on (N, O), (N, A), (N, O) [, (N,), (N,)] transitions; returns loss statistics."""
+        """Train on (N, O), (N, A), (N, O) [, (N,), (N,)] transitions, for at most `max_epochs`
+        (default: the config's); returns loss statistics."""
         for name, t in (("obs", obs), ("act", act), ("next_obs", next_obs)):
             if not torch.isfinite(t).all():
                 raise ValueError(f"training data '{name}' contains NaN or inf")
@@ -175,7 +177,7 @@ class EnsembleDynamics(nn.Module):
         best = torch.full((E,), float("inf"))
         best_state = copy.deepcopy(self.net.state_dict())
         stale, epoch, train_loss = 0, 0, float("nan")
-        for epoch in range(1, self.cfg.max_epochs + 1):
+        for epoch in range(1, (max_epochs or self.cfg.max_epochs) + 1):
             order = rows.gather(1, torch.argsort(torch.rand(rows.shape, generator=self.generator), dim=1))
             total = 0.0
             for start in range(0, order.shape[1], B):
