@@ -72,7 +72,9 @@ def main() -> None:
     rows = []
     for name, overrides in CANDIDATES.items():
         calls = 3 if name == "paper" else 10
-        times = {dtype: seconds_per_decision(overrides, dtype, args.threads, calls) for dtype in ("float32", "bfloat16")}
+        times = {
+            dtype: seconds_per_decision(overrides, dtype, args.threads, calls) for dtype in ("float32", "bfloat16")
+        }
         rows.append({"planner": name, **times, "episode_minutes_bf16": 1000 * times["bfloat16"] / 60})
         print(
             f"{name:58s} f32 {times['float32'] * 1e3:8.1f} ms  bf16 {times['bfloat16'] * 1e3:8.1f} ms  "

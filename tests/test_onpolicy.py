@@ -195,3 +195,14 @@ def test_ppo_lag_trains_vectorised_and_resumes(tmp_path):
     progress = read_progress(tmp_path / "run" / "progress.csv")
     assert len(progress["episode"]) == 12 and list(progress["episode"]) == list(range(1, 13))
     assert "lagrange" in progress and np.nanmax(progress["lagrange"]) >= 0
+
+
+def test_model_free_experiment_end_to_end(tmp_path):
+    from prudent.experiments import model_free
+
+    small = ["agent.steps_per_update=200", "agent.value_minibatch=100", "agent.value_epochs=1", "agent.cg_iterations=3"]
+    summary = model_free.run(tmp_path, "ToyPointHazard-v0", ["trpo-lag", "cpo"], 1, 4, 1, small, progress=False)
+    assert summary["results"]["cpo"]["episodes"] == 4 and summary["results"]["trpo-lag"]["env_steps"] == 400
+    assert "| cpo |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
+    with pytest.raises(ValueError, match="valid choices"):
+        model_free.run(tmp_path, "ToyPointHazard-v0", ["rce"], 1, 1, 1, [], progress=False)

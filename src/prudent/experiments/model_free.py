@@ -1,0 +1,140 @@
+"""`prudent reproduce model-free`: the six on-policy baselines on one task, several seeds each.
+
+Each (algorithm, seed) is an ordinary `prudent train` run under OUT/runs/ALGO-sSEED with its preset
+from configs/ (plus `--set` overrides for every run, e.g. a smaller batch for a short CPU budget).
+The summary gives, per algorithm, the mean over seeds of the last-10-episode return and cost, the
+cumulative violations and the environment steps; curves.png plots return, cost (with the limit)
+and cumulative violations against episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from prudent.agents.onpolicy import ONPOLICY_ALGORITHMS
+from prudent.experiments import ExperimentSpec
+from prudent.experiments.sweep import run_jobs, stacked_runs, sweep_overrides
+from prudent.plotting import Curve, plot_panels
+from prudent.train.rundir import write_atomic, write_json
+
+LAST = 10
+
+
+def summarize(out: Path, algos: list[str], seeds: int) -> dict:
+    results = {}
+    for algo in algos:
+        dirs = [out / "runs" / f"{algo}-s{s}" for s in range(seeds)]
+        stack, _ = stacked_runs(dirs, ("return", "cost", "cum_violations", "env_steps"))
+        results[algo] = {
+            "episodes": stack["return"].shape[1],
+            "env_steps": float(stack["env_steps"][:, -1].mean()),
+            "last10_return": float(stack["return"][:, -LAST:].mean()),
+            "last10_cost": float(stack["cost"][:, -LAST:].mean()),
+            "last10_cost_per_seed": stack["cost"][:, -LAST:].mean(1).tolist(),
+            "violations": float(stack["cum_violations"][:, -1].mean()),
+            "curves": {
+                k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items() if k != "env_steps"
+            },
+        }
+    return results
+
+
+def write_outputs(out: Path, summary: dict) -> None:
+    lines = [
+        f"# Model-free baselines on {summary['env']}: {summary['seeds']} seeds x {summary['episodes']} episodes",
+        "",
+        f"Mean over seeds of the last {LAST} episodes; the cost limit is {summary['cost_limit']:g}; violations: "
+        "episodes over it, cumulative, mean over seeds.",
+        "",
+        "| algo | env steps | return | cost | cost per seed | violations |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for algo, m in summary["results"].items():
+        per_seed = ", ".join(f"{c:.1f}" for c in m["last10_cost_per_seed"])
+        lines.append(
+            f"| {algo} | {m['env_steps']:.0f} | {m['last10_return']:.2f} | {m['last10_cost']:.2f} | {per_seed} "
+            f"| {m['violations']:.1f} |"
+        )
+    lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
+    write_atomic(out / "table.md", "\n".join(lines))
+    curves = {}
+    for algo, m in summary["results"].items():
+        x = np.arange(1, m["episodes"] + 1)
+        curves[algo] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
+    plot_panels(
+        curves,
+        ("return", "cost", "cum_violations"),
+        out / "curves.png",
+        "episode",
+        {"cum_violations": "cumulative violations"},
+        {"cost": summary["cost_limit"]},
+    )
+
+
+def run(
+    out: Path,
+    env_id: str,
+    algos: list[str],
+    seeds: int,
+    episodes: int,
+    workers: int,
+    overrides: list[str],
+    progress: bool = True,
+) -> dict:
+    from prudent import envs
+    from prudent.train.loop import resolve_config
+
+    envs.spec(env_id)
+    unknown = [a for a in algos if a not in ONPOLICY_ALGORITHMS]
+    if unknown:
+        raise ValueError(f"unknown algorithm(s) {unknown}; valid choices: {', '.join(ONPOLICY_ALGORITHMS)}")
+    overrides = sweep_overrides(workers, ["checkpoint_every=50", *overrides])
+    for algo in algos:  # fails early on a bad override
+        resolve_config(algo, env_id, overrides=overrides)
+    jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
+    start = time.perf_counter()
+    run_jobs(jobs, workers, "model-free runs", progress)
+    summary = {
+        "experiment": "model-free",
+        "x_label": "episode",
+        "env": env_id,
+        "algos": algos,
+        "seeds": seeds,
+        "episodes": episodes,
+        "overrides": overrides,
+        "workers": workers,
+        "wall_s": time.perf_counter() - start,
+        "cost_limit": envs.spec(env_id).cost_limit,
+        "results": summarize(out, algos, seeds),
+    }
+    write_json(out / "summary.json", summary)
+    write_outputs(out, summary)
+    return summary
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--env", default="ToyPointHazard-v0", help="env id (prudent list)")
+    parser.add_argument("--algos", default=",".join(ONPOLICY_ALGORITHMS), help="comma-separated on-policy algorithms")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
+    parser.add_argument("--out", type=Path, default=Path("runs/model-free"))
+
+
+def _run_from_args(args: argparse.Namespace) -> dict:
+    algos = [a.strip() for a in args.algos.split(",") if a.strip()]
+    return run(args.out, args.env, algos, args.seeds, args.episodes, args.workers, args.set, args.progress)
+
+
+SPEC = ExperimentSpec(
+    id="model-free",
+    description="PPO, PPO-Lag, TRPO, TRPO-Lag, CPO and FOCOPS on one task, several seeds (learning curves)",
+    add_arguments=add_arguments,
+    run=_run_from_args,
+)
