@@ -16,7 +16,7 @@ from prudent.agents.onpolicy.core import (
     fisher_vector_product,
     flat_params,
     gae,
-    gaussian_kl,
+    policy_kl,
     set_flat_params,
 )
 from prudent.agents.onpolicy.cpo import cpo_step
@@ -56,7 +56,7 @@ def test_fisher_vector_product_matches_the_explicit_kl_hessian():
             offset += shape.numel()
         out = torch.func.functional_call(policy.net, params, (obs,))
         new = torch.distributions.Normal(out[:, :2], out[:, 2:].clamp(-20, 2).exp())
-        return gaussian_kl(old, new).mean()
+        return policy_kl(old, new).mean()
 
     hessian = torch.autograd.functional.hessian(mean_kl, theta)
     v = torch.randn(theta.shape, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
@@ -206,3 +206,19 @@ def test_model_free_experiment_end_to_end(tmp_path):
     assert "| cpo |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
     with pytest.raises(ValueError, match="valid choices"):
         model_free.run(tmp_path, "ToyPointHazard-v0", ["rce"], 1, 1, 1, [], progress=False)
+
+
+@pytest.mark.parametrize("algo", ["focops", "trpo-lag"])
+def test_discrete_spaces_get_a_categorical_policy_and_one_hot_states(algo, tmp_path):
+    overrides = ["tensorboard=false", "episodes=4", "agent.num_envs=2", "agent.steps_per_update=100"]
+    overrides += ["agent.value_minibatch=50", "agent.value_epochs=1"]
+    cfg, agent_cfg = resolve_config(algo, "Gridworld8x8-v0", overrides=overrides)
+    summary = train(tmp_path / "run", cfg, agent_cfg, progress=False)
+    assert summary["status"] == "finished" and summary["episodes"] == 4
+    from prudent.agents import algo_spec
+
+    agent = algo_spec(algo).make_agent(envs.make("Gridworld8x8-v0"), agent_cfg, 0)
+    actions = agent.act(np.array([0, 5, 63]))
+    assert actions.shape == (3,) and actions.dtype.kind == "i" and agent.encode(np.array([5]))[0, 5] == 1.0
+    probs = agent.policy.distribution(torch.as_tensor(agent.encode(np.array([5])))).probs
+    assert float(probs.sum()) == pytest.approx(1.0)

@@ -19,7 +19,15 @@ import numpy as np
 import torch
 
 from prudent.agents.base import EpisodeStats
-from prudent.agents.onpolicy.core import GaussianPolicy, OnPolicyConfig, RunningNormalizer, ValueNet, gae
+from prudent.agents.onpolicy.core import (
+    CategoricalPolicy,
+    GaussianPolicy,
+    OnPolicyConfig,
+    RunningNormalizer,
+    ValueNet,
+    gae,
+    log_prob,
+)
 from prudent.errors import ConfigError
 
 PolicyUpdate = Callable[["OnPolicyAgent", dict[str, torch.Tensor]], dict[str, float]]
@@ -31,21 +39,27 @@ class OnPolicyAgent:
     vectorized = True
 
     def __init__(self, env: gym.Env, cfg: OnPolicyConfig, seed: int, policy_update: PolicyUpdate) -> None:
-        if not isinstance(env.action_space, gym.spaces.Box) or not isinstance(env.observation_space, gym.spaces.Box):
-            raise ConfigError("on-policy agents need Box observation and action spaces")
+        spaces = (gym.spaces.Box, gym.spaces.Discrete)
+        if not isinstance(env.action_space, spaces) or not isinstance(env.observation_space, spaces):
+            raise ConfigError("on-policy agents need Box or Discrete observation and action spaces")
         torch.set_num_threads(cfg.threads)
         torch.manual_seed(seed)
         self.cfg = cfg
         base = env.unwrapped
         self.cost_limit, self.cost_discount = base.cost_limit, base.cost_discount
-        self.obs_dim, self.act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-        self.low, self.high = env.action_space.low, env.action_space.high
-        self.policy = GaussianPolicy(self.obs_dim, self.act_dim, cfg)
+        self.one_hot = env.observation_space.n if isinstance(env.observation_space, gym.spaces.Discrete) else 0
+        self.obs_dim = self.one_hot or env.observation_space.shape[0]
+        self.discrete = isinstance(env.action_space, gym.spaces.Discrete)
+        if self.discrete:
+            self.policy = CategoricalPolicy(self.obs_dim, int(env.action_space.n), cfg)
+        else:
+            self.low, self.high = env.action_space.low, env.action_space.high
+            self.policy = GaussianPolicy(self.obs_dim, env.action_space.shape[0], cfg)
         self.value, self.cost_value = ValueNet(self.obs_dim, cfg), ValueNet(self.obs_dim, cfg)
         self.value_opt = torch.optim.Adam([*self.value.parameters(), *self.cost_value.parameters()], lr=cfg.value_lr)
         lr = getattr(cfg, "policy_lr", None)  # first-order methods (PPO, FOCOPS) step with Adam
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=lr) if lr is not None else None
-        self.obs_norm = RunningNormalizer(self.obs_dim, cfg.normalize_obs)
+        self.obs_norm = RunningNormalizer(self.obs_dim, cfg.normalize_obs and not self.one_hot)
         self.generator = torch.Generator().manual_seed(seed)
         self.policy_update = policy_update
         self.steps_per_env = cfg.steps_per_update // cfg.num_envs
@@ -62,13 +76,24 @@ class OnPolicyAgent:
         }
 
     # ----- acting -----------------------------------------------------------------------------
+    def encode(self, obs: np.ndarray) -> np.ndarray:
+        """Observations as float vectors (N, O): Discrete states one-hot."""
+        if self.one_hot:
+            return np.eye(self.one_hot, dtype=np.float32)[np.asarray(obs, dtype=int).reshape(-1)]
+        return np.asarray(obs, np.float32)
+
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Sample actions for observations (N, O); returns the env actions (N, A), clipped to the bounds."""
-        obs = np.asarray(obs, np.float32)
-        dist = self.policy.distribution(self.obs_norm.normalize(obs))
+        """Sample actions for observations (N, ...); returns env actions: (N, A) clipped to the
+        bounds, or (N,) integers for a Discrete action space."""
+        dist = self.policy.distribution(self.obs_norm.normalize(self.encode(obs)))
+        if self.discrete:
+            probs = dist.probs
+            raw = torch.multinomial(probs, 1, generator=self.generator).squeeze(-1)
+            self._last = (np.array(obs), raw.numpy().astype(np.float32)[:, None], log_prob(dist, raw).numpy())
+            return raw.numpy()
         raw = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=self.generator)
-        self._last = (obs, raw.numpy(), dist.log_prob(raw).sum(-1).numpy())
+        self._last = (np.array(obs), raw.numpy(), log_prob(dist, raw).numpy())
         return np.clip(raw.numpy(), self.low, self.high)
 
     def observe_batch(
@@ -83,15 +108,15 @@ class OnPolicyAgent:
     ) -> None:
         """One vector step: (N, ...) arrays; next_obs holds the final observation of an ended episode."""
         seen, raw, logp = self._last
-        if not np.array_equal(seen, np.asarray(obs, np.float32)):
+        if not np.array_equal(seen, np.asarray(obs)):
             raise RuntimeError("observe_batch must follow act on the same observations")
         for key, value in (
-            ("obs", obs),
+            ("obs", self.encode(obs)),
             ("act", raw),
             ("logp", logp),
             ("reward", reward),
             ("cost", cost),
-            ("next_obs", next_obs),
+            ("next_obs", self.encode(next_obs)),
             ("terminated", terminated),
             ("done", np.logical_or(terminated, truncated)),
         ):

@@ -80,12 +80,50 @@ class GaussianPolicy(nn.Module):
         return torch.distributions.Normal(mean, log_std.exp())
 
     def log_prob(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        return self.distribution(obs).log_prob(act).sum(-1)
+        return log_prob(self.distribution(obs), act)
 
 
-def gaussian_kl(old: torch.distributions.Normal, new: torch.distributions.Normal) -> torch.Tensor:
-    """KL(old || new) per sample, summed over action dims: (B,)."""
-    return torch.distributions.kl_divergence(old, new).sum(-1)
+class CategoricalPolicy(nn.Module):
+    """pi(a|s) = Categorical(softmax(logits(s))) for Discrete actions: (N, O) -> N distributions."""
+
+    def __init__(self, obs_dim: int, n_actions: int, cfg: OnPolicyConfig) -> None:
+        super().__init__()
+        self.net = mlp([obs_dim, *cfg.policy_hidden, n_actions], cfg.activation)
+
+    def distribution(self, obs: torch.Tensor) -> torch.distributions.Categorical:
+        return torch.distributions.Categorical(logits=self.net(obs))
+
+    def log_prob(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return log_prob(self.distribution(obs), act)
+
+
+Distribution = torch.distributions.Normal | torch.distributions.Categorical
+
+
+def log_prob(dist: Distribution, act: torch.Tensor) -> torch.Tensor:
+    """log pi(a|s) per sample (B,): summed over a Gaussian's action dims."""
+    if isinstance(dist, torch.distributions.Categorical):
+        return dist.log_prob(act.reshape(-1).long())
+    return dist.log_prob(act).sum(-1)
+
+
+def policy_kl(old: Distribution, new: Distribution) -> torch.Tensor:
+    """KL(old || new) per sample (B,), summed over a Gaussian's action dims."""
+    kl = torch.distributions.kl_divergence(old, new)
+    return kl.sum(-1) if isinstance(old, torch.distributions.Normal) else kl
+
+
+def select(dist: Distribution, idx: torch.Tensor) -> Distribution:
+    """The distributions of rows `idx` (detached parameters kept as they are)."""
+    if isinstance(dist, torch.distributions.Categorical):
+        return torch.distributions.Categorical(logits=dist.logits[idx])
+    return torch.distributions.Normal(dist.mean[idx], dist.stddev[idx])
+
+
+def entropy(dist: Distribution) -> torch.Tensor:
+    """Entropy per sample (B,)."""
+    h = dist.entropy()
+    return h.sum(-1) if isinstance(dist, torch.distributions.Normal) else h
 
 
 class ValueNet(nn.Module):
@@ -186,10 +224,10 @@ def flat_grad(output: torch.Tensor, module: nn.Module, create_graph: bool = Fals
 
 
 def fisher_vector_product(
-    policy: GaussianPolicy, obs: torch.Tensor, old: torch.distributions.Normal, damping: float
+    policy: nn.Module, obs: torch.Tensor, old: Distribution, damping: float
 ) -> Callable[[torch.Tensor], torch.Tensor]:
     """v -> (H + damping I) v, H the Hessian of the mean KL(old || pi_theta) at theta = old (D,)."""
-    kl = gaussian_kl(old, policy.distribution(obs)).mean()
+    kl = policy_kl(old, policy.distribution(obs)).mean()
     grad = flat_grad(kl, policy, create_graph=True)
 
     def product(v: torch.Tensor) -> torch.Tensor:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import torch
 
-from prudent.agents.onpolicy.core import OnPolicyConfig, gaussian_kl
+from prudent.agents.onpolicy.core import OnPolicyConfig, log_prob, policy_kl, select
 from prudent.config import param
 
 
@@ -49,9 +49,8 @@ def focops_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         for start in range(0, B, cfg.minibatch):
             idx = perm[start : start + cfg.minibatch]
             dist = agent.policy.distribution(obs[idx])
-            old_idx = torch.distributions.Normal(old.mean[idx], old.stddev[idx])
-            kl_state = gaussian_kl(dist, old_idx)  # KL(pi_theta || pi_k) per state
-            ratio = torch.exp(dist.log_prob(act[idx]).sum(-1) - logp_old[idx])
+            kl_state = policy_kl(dist, select(old, idx))  # KL(pi_theta || pi_k) per state
+            ratio = torch.exp(log_prob(dist, act[idx]) - logp_old[idx])
             inside = (kl_state.detach() <= cfg.delta).float()
             loss = ((kl_state - ratio * adv[idx] / cfg.temperature) * inside).mean()
             agent.policy_opt.zero_grad()
@@ -59,7 +58,7 @@ def focops_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
             torch.nn.utils.clip_grad_norm_(agent.policy.parameters(), cfg.max_grad_norm)
             agent.policy_opt.step()
         with torch.no_grad():
-            kl = float(gaussian_kl(agent.policy.distribution(obs), old).mean())
+            kl = float(policy_kl(agent.policy.distribution(obs), old).mean())
         if kl > cfg.delta:
             break
     return {"train/kl": kl, "train/policy_epochs": float(epochs), "safety/nu": nu}

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import torch
 
-from prudent.agents.onpolicy.core import OnPolicyConfig, gaussian_kl
+from prudent.agents.onpolicy.core import OnPolicyConfig, entropy, log_prob, policy_kl
 from prudent.agents.onpolicy.lagrange import LagrangeConfig, lagrangian_advantage, update_multiplier
 from prudent.config import param
 
@@ -38,15 +38,15 @@ def clipped_update(agent, batch: dict[str, torch.Tensor], adv: torch.Tensor, cfg
         for start in range(0, B, cfg.minibatch):
             idx = perm[start : start + cfg.minibatch]
             dist = agent.policy.distribution(obs[idx])
-            ratio = torch.exp(dist.log_prob(act[idx]).sum(-1) - logp_old[idx])
+            ratio = torch.exp(log_prob(dist, act[idx]) - logp_old[idx])
             surrogate = torch.min(ratio * adv[idx], ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * adv[idx])
-            loss = -surrogate.mean() - cfg.entropy_coef * dist.entropy().sum(-1).mean()
+            loss = -surrogate.mean() - cfg.entropy_coef * entropy(dist).mean()
             agent.policy_opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(agent.policy.parameters(), cfg.max_grad_norm)
             agent.policy_opt.step()
         with torch.no_grad():
-            kl = float(gaussian_kl(old, agent.policy.distribution(obs)).mean())
+            kl = float(policy_kl(old, agent.policy.distribution(obs)).mean())
         if cfg.target_kl and kl > 1.5 * cfg.target_kl:
             break
     return {"train/kl": kl, "train/policy_epochs": float(epochs)}

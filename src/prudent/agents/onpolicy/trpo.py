@@ -14,7 +14,7 @@ from prudent.agents.onpolicy.core import (
     fisher_vector_product,
     flat_grad,
     flat_params,
-    gaussian_kl,
+    policy_kl,
     set_flat_params,
 )
 from prudent.agents.onpolicy.lagrange import LagrangeConfig, lagrangian_advantage, update_multiplier
@@ -48,7 +48,7 @@ def line_search(agent, batch, old_dist, theta, step, accept) -> tuple[int, float
     for k in range(cfg.backtrack_steps):
         set_flat_params(agent.policy, theta + cfg.backtrack_coef**k * step)
         with torch.no_grad():
-            kl = float(gaussian_kl(old_dist, agent.policy.distribution(batch["obs"])).mean())
+            kl = float(policy_kl(old_dist, agent.policy.distribution(batch["obs"])).mean())
             if kl <= cfg.target_kl and accept():
                 return k, kl
     set_flat_params(agent.policy, theta)
