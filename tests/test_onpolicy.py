@@ -221,4 +221,4 @@ def test_discrete_spaces_get_a_categorical_policy_and_one_hot_states(algo, tmp_p
     actions = agent.act(np.array([0, 5, 63]))
     assert actions.shape == (3,) and actions.dtype.kind == "i" and agent.encode(np.array([5]))[0, 5] == 1.0
     probs = agent.policy.distribution(torch.as_tensor(agent.encode(np.array([5])))).probs
-    assert float(probs.sum()) == pytest.approx(1.0)
+    assert float(probs.sum().detach()) == pytest.approx(1.0)
