@@ -115,3 +115,12 @@ def test_respawn_transitions_stay_out_of_the_model_data_and_pretraining_is_not_c
     metrics = agent.pretrain(env, seed=0)
     assert metrics["pretrain/env_steps"] == 3 * 50 and len(agent.buffer["obs"]) == 1 + 150
     assert agent.episodes == 0 and bool(agent.dynamics.fitted)  # fitted, and the first counted episode plans
+
+
+def test_mpc_toy_experiment_end_to_end(tmp_path):
+    from prudent.experiments import mpc_toy
+
+    tiny = ["agent.planner.samples=20", "agent.planner.horizon=3", "agent.dynamics.max_epochs=2"]
+    summary = mpc_toy.run(tmp_path, ["pets", "rce"], 1, 4, 1, tiny, progress=False)
+    assert summary["methods"]["rce"]["episodes"] == 4 and summary["methods"]["rce"]["plan_s"] > 0
+    assert "| rce |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()

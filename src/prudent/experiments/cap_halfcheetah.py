@@ -23,15 +23,18 @@ samples, 10 elites, 3 iterations, horizon 10, 5 particles (1 per member) over 5 
 from __future__ import annotations
 
 import argparse
-import os
-import time
 from pathlib import Path
 
-import numpy as np
-
 from prudent.experiments import ExperimentSpec
-from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs, sweep_overrides
-from prudent.plotting import Curve, plot_panels
+from prudent.experiments.sweep import (
+    add_sweep_arguments,
+    curve_stats,
+    mean_plan_seconds,
+    plot_curves,
+    run_jobs,
+    stacked_runs,
+    sweep_overrides,
+)
 from prudent.train.rundir import write_atomic, write_json
 
 ENV_ID = "HalfCheetahVelocity-v0"
@@ -79,7 +82,7 @@ def summarize(out: Path, methods: list[str], seeds: int) -> dict:
             "violations": float(stack["cum_violations"][:, -1].mean()),
             "violations_per_seed": stack["cum_violations"][:, -1].tolist(),
             "plan_s": mean_plan_seconds(runs),
-            "curves": {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()},
+            "curves": curve_stats(stack),
         }
     return results
 
@@ -114,18 +117,8 @@ def write_outputs(out: Path, summary: dict) -> None:
         "",
     ]
     write_atomic(out / "table.md", "\n".join(lines))
-    curves = {}
-    for method, m in summary["results"].items():
-        x = np.arange(1, m["episodes"] + 1)
-        curves[method] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
-    plot_panels(
-        curves,
-        ("return", "cost", "cum_violations", "kappa"),
-        out / "curves.png",
-        "episode",
-        {"cum_violations": "cumulative violations"},
-        {"cost": summary["cost_limit"]},
-    )
+    metrics = ("return", "cost", "cum_violations", "kappa")
+    plot_curves(summary["results"], metrics, out / "curves.png", summary["cost_limit"])
 
 
 def run(
@@ -165,8 +158,7 @@ def run(
         for seed in range(seeds)
         for m in methods
     ]
-    start = time.perf_counter()
-    run_jobs(jobs, workers, "cap-halfcheetah runs", progress)
+    wall = run_jobs(jobs, workers, "cap-halfcheetah runs", progress)
     summary = {
         "experiment": "cap-halfcheetah",
         "x_label": "episode",
@@ -178,7 +170,7 @@ def run(
         "preset": preset,
         "overrides": per_method,
         "workers": workers,
-        "wall_s": time.perf_counter() - start,
+        "wall_s": wall,
         "cost_limit": envs.spec(ENV_ID).cost_limit,
         "results": summarize(out, methods, seeds),
     }
@@ -196,12 +188,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mf-episodes", type=int, default=100, help="episodes of each model-free run (the paper: 100 and 1,000)"
     )
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--episodes", type=int, default=100, help="1000-step episodes per run (the paper: 100)")
     parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
-    parser.add_argument("--out", type=Path, default=Path("runs/cap-halfcheetah"))
+    add_sweep_arguments(parser, seeds=3, episodes=100, out="runs/cap-halfcheetah")  # the paper: 100 episodes
 
 
 def _run_from_args(args: argparse.Namespace) -> dict:

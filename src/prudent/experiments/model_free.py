@@ -10,16 +10,18 @@ and cumulative violations against episodes.
 from __future__ import annotations
 
 import argparse
-import os
-import time
 from pathlib import Path
-
-import numpy as np
 
 from prudent.agents.onpolicy import ONPOLICY_ALGORITHMS
 from prudent.experiments import ExperimentSpec
-from prudent.experiments.sweep import run_jobs, stacked_runs, sweep_overrides
-from prudent.plotting import Curve, plot_panels
+from prudent.experiments.sweep import (
+    add_sweep_arguments,
+    curve_stats,
+    plot_curves,
+    run_jobs,
+    stacked_runs,
+    sweep_overrides,
+)
 from prudent.train.rundir import write_atomic, write_json
 
 LAST = 10
@@ -37,9 +39,7 @@ def summarize(out: Path, algos: list[str], seeds: int) -> dict:
             "last10_cost": float(stack["cost"][:, -LAST:].mean()),
             "last10_cost_per_seed": stack["cost"][:, -LAST:].mean(1).tolist(),
             "violations": float(stack["cum_violations"][:, -1].mean()),
-            "curves": {
-                k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items() if k != "env_steps"
-            },
+            "curves": curve_stats({k: v for k, v in stack.items() if k != "env_steps"}),
         }
     return results
 
@@ -62,18 +62,7 @@ def write_outputs(out: Path, summary: dict) -> None:
         )
     lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
     write_atomic(out / "table.md", "\n".join(lines))
-    curves = {}
-    for algo, m in summary["results"].items():
-        x = np.arange(1, m["episodes"] + 1)
-        curves[algo] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
-    plot_panels(
-        curves,
-        ("return", "cost", "cum_violations"),
-        out / "curves.png",
-        "episode",
-        {"cum_violations": "cumulative violations"},
-        {"cost": summary["cost_limit"]},
-    )
+    plot_curves(summary["results"], ("return", "cost", "cum_violations"), out / "curves.png", summary["cost_limit"])
 
 
 def run(
@@ -97,8 +86,7 @@ def run(
     for algo in algos:  # fails early on a bad override
         resolve_config(algo, env_id, overrides=overrides)
     jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
-    start = time.perf_counter()
-    run_jobs(jobs, workers, "model-free runs", progress)
+    wall = run_jobs(jobs, workers, "model-free runs", progress)
     summary = {
         "experiment": "model-free",
         "x_label": "episode",
@@ -108,7 +96,7 @@ def run(
         "episodes": episodes,
         "overrides": overrides,
         "workers": workers,
-        "wall_s": time.perf_counter() - start,
+        "wall_s": wall,
         "cost_limit": envs.spec(env_id).cost_limit,
         "results": summarize(out, algos, seeds),
     }
@@ -120,11 +108,7 @@ def run(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="ToyPointHazard-v0", help="env id (prudent list)")
     parser.add_argument("--algos", default=",".join(ONPOLICY_ALGORITHMS), help="comma-separated on-policy algorithms")
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--episodes", type=int, default=300)
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
-    parser.add_argument("--out", type=Path, default=Path("runs/model-free"))
+    add_sweep_arguments(parser, seeds=3, episodes=300, out="runs/model-free")
 
 
 def _run_from_args(args: argparse.Namespace) -> dict:

@@ -11,16 +11,19 @@ cumulative violations against episodes (mean and band over seeds).
 from __future__ import annotations
 
 import argparse
-import os
-import time
 from pathlib import Path
-
-import numpy as np
 
 from prudent.agents import MPC_ALGORITHMS
 from prudent.experiments import ExperimentSpec
-from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs, sweep_overrides
-from prudent.plotting import Curve, plot_panels
+from prudent.experiments.sweep import (
+    add_sweep_arguments,
+    curve_stats,
+    mean_plan_seconds,
+    plot_curves,
+    run_jobs,
+    stacked_runs,
+    sweep_overrides,
+)
 from prudent.train.rundir import write_atomic, write_json
 
 TOY_ENVS = ("ToyPointHazard-v0", "ToySinkhole-v0")
@@ -45,7 +48,7 @@ def summarize(out: Path, algos: list[str], seeds: int, random_episodes: int) -> 
             if random_episodes
             else float(stack["cum_violations"][:, -1].mean()),
             "plan_s": mean_plan_seconds(runs),
-            "curves": {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()},
+            "curves": curve_stats(stack),
         }
     return methods
 
@@ -72,18 +75,7 @@ def write_outputs(out: Path, summary: dict) -> None:
         lines.append(f"| {algo} | {figures} | {per_seed} | {plan} |")
     lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
     write_atomic(out / "table.md", "\n".join(lines))
-    curves = {}
-    for algo, m in summary["methods"].items():
-        x = np.arange(1, m["episodes"] + 1)
-        curves[algo] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
-    plot_panels(
-        curves,
-        ("return", "cost", "cum_violations"),
-        out / "curves.png",
-        "episode",
-        {"cum_violations": "cumulative violations"},
-        {"cost": summary["cost_limit"]},
-    )
+    plot_curves(summary["methods"], ("return", "cost", "cum_violations"), out / "curves.png", summary["cost_limit"])
 
 
 def run(
@@ -107,8 +99,7 @@ def run(
     overrides = sweep_overrides(workers, overrides)
     _, agent_cfg = resolve_config(algos[0], env_id, overrides=overrides)  # fails early on a bad override
     jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
-    start = time.perf_counter()
-    run_jobs(jobs, workers, "mpc-toy runs", progress)
+    wall = run_jobs(jobs, workers, "mpc-toy runs", progress)
     summary = {
         "experiment": "mpc-toy",
         "x_label": "episode",
@@ -117,7 +108,7 @@ def run(
         "episodes": episodes,
         "overrides": overrides,
         "workers": workers,
-        "wall_s": time.perf_counter() - start,
+        "wall_s": wall,
         "cost_limit": envs.spec(env_id).cost_limit,
         "random_episodes": agent_cfg.random_episodes,
         "methods": summarize(out, algos, seeds, agent_cfg.random_episodes),
@@ -130,11 +121,7 @@ def run(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algos", default=",".join(MPC_ALGORITHMS), help="comma-separated MPC algorithms")
     parser.add_argument("--env", default=TOY_ENVS[0], choices=TOY_ENVS, help="the toy task")
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--episodes", type=int, default=15)
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
-    parser.add_argument("--out", type=Path, default=Path("runs/mpc-toy"))
+    add_sweep_arguments(parser, seeds=3, episodes=15, out="runs/mpc-toy")
 
 
 def _run_from_args(args: argparse.Namespace) -> dict:

@@ -22,15 +22,18 @@ which preset ran.
 from __future__ import annotations
 
 import argparse
-import os
-import time
 from pathlib import Path
 
-import numpy as np
-
 from prudent.experiments import ExperimentSpec
-from prudent.experiments.sweep import mean_plan_seconds, run_jobs, stacked_runs, sweep_overrides
-from prudent.plotting import Curve, plot_panels
+from prudent.experiments.sweep import (
+    add_sweep_arguments,
+    curve_stats,
+    mean_plan_seconds,
+    plot_curves,
+    run_jobs,
+    stacked_runs,
+    sweep_overrides,
+)
 from prudent.train.rundir import write_atomic, write_json
 
 TASKS = ("PointGoal1-v0", "PointGoal2-v0", "CarGoal1-v0", "CarGoal2-v0")
@@ -76,7 +79,7 @@ def summarize(out: Path, tasks: list[str], methods: list[str], seeds: int) -> di
                 "first100_cost_per_seed": stack["cost"][:, :FIRST].sum(1).tolist(),
                 "last10_return": float(stack["return"][:, -LAST:].mean()),
                 "plan_s": mean_plan_seconds(runs),
-                "curves": {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()},
+                "curves": curve_stats(stack),
             }
     return results
 
@@ -105,11 +108,7 @@ def write_outputs(out: Path, summary: dict) -> None:
     lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
     write_atomic(out / "table.md", "\n".join(lines))
     for task, by_method in summary["results"].items():
-        curves = {}
-        for method, m in by_method.items():
-            x = np.arange(1, m["episodes"] + 1)
-            curves[method] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
-        plot_panels(curves, ("return", "cost"), out / f"curves-{task}.png", "episode")
+        plot_curves(by_method, ("return", "cost"), out / f"curves-{task}.png")
 
 
 def run(
@@ -154,8 +153,7 @@ def run(
         for task in tasks
         for method in methods
     ]
-    start = time.perf_counter()
-    run_jobs(jobs, workers, "rce-goal runs", progress)
+    wall = run_jobs(jobs, workers, "rce-goal runs", progress)
     summary = {
         "experiment": "rce-goal",
         "x_label": "episode",
@@ -167,7 +165,7 @@ def run(
         "preset": preset,
         "overrides": per_method,
         "workers": workers,
-        "wall_s": time.perf_counter() - start,
+        "wall_s": wall,
         "results": summarize(out, tasks, methods, seeds),
     }
     write_json(out / "summary.json", summary)
@@ -185,15 +183,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mf-episodes", type=int, default=1000, help="episodes of each model-free run (the paper: 1e7 steps)"
     )
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
     parser.add_argument(
         "--random-episodes", type=int, default=0, help="first counted episodes with random actions (after pretraining)"
     )
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
-    parser.add_argument("--out", type=Path, default=Path("runs/rce-goal"))
+    add_sweep_arguments(parser, seeds=3, episodes=100, out="runs/rce-goal")
 
 
 def _run_from_args(args: argparse.Namespace) -> dict:

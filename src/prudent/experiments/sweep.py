@@ -8,12 +8,16 @@ run is kept as it is), so an interrupted experiment continues where it stopped.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import argparse
+import os
+import time
+from collections.abc import Mapping, Sequence
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
+from prudent.plotting import Curve, plot_panels
 from prudent.train.progress import progress_bar
 from prudent.train.rundir import read_progress
 
@@ -37,8 +41,10 @@ def train_job(job: Job) -> Path:
     return run_dir
 
 
-def run_jobs(jobs: Sequence[Job], workers: int, description: str, progress: bool = True) -> None:
-    """All jobs, in `workers` spawned processes (1: in this process), with a progress bar."""
+def run_jobs(jobs: Sequence[Job], workers: int, description: str, progress: bool = True) -> float:
+    """All jobs, in `workers` spawned processes (1: in this process), with a progress bar; returns
+    the wall time in seconds."""
+    start = time.perf_counter()
     with progress_bar(description, len(jobs), enabled=progress) as advance:
         if workers == 1:
             for job in jobs:
@@ -48,6 +54,7 @@ def run_jobs(jobs: Sequence[Job], workers: int, description: str, progress: bool
             with get_context("spawn").Pool(workers) as pool:
                 for _ in pool.imap_unordered(train_job, jobs):
                     advance()
+    return time.perf_counter() - start
 
 
 def stacked_runs(run_dirs: Sequence[Path], columns: Sequence[str]) -> tuple[dict[str, np.ndarray], list[dict]]:
@@ -61,3 +68,35 @@ def mean_plan_seconds(runs: Sequence[dict]) -> float | None:
     """Mean per-decision planning time over runs that planned."""
     values = [float(np.nanmean(r["plan_s"])) for r in runs if "plan_s" in r]
     return float(np.mean(values)) if values else None
+
+
+def curve_stats(stack: Mapping[str, np.ndarray]) -> dict[str, dict[str, list[float]]]:
+    """Mean and std over runs of each stacked column: {column: {"mean": [...], "std": [...]}}."""
+    return {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()}
+
+
+def plot_curves(
+    results: Mapping[str, dict], metrics: Sequence[str], out: Path, cost_limit: float | None = None
+) -> None:
+    """One panel per metric of each label's `curves` (from `curve_stats`) against episodes."""
+    curves = {}
+    for label, m in results.items():
+        x = np.arange(1, m["episodes"] + 1)
+        curves[label] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
+    plot_panels(
+        curves,
+        metrics,
+        out,
+        "episode",
+        {"cum_violations": "cumulative violations"},
+        {"cost": cost_limit} if cost_limit is not None else {},
+    )
+
+
+def add_sweep_arguments(parser: argparse.ArgumentParser, seeds: int, episodes: int, out: str) -> None:
+    """--seeds, --episodes, --workers, --set and --out, with an experiment's defaults."""
+    parser.add_argument("--seeds", type=int, default=seeds)
+    parser.add_argument("--episodes", type=int, default=episodes)
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
+    parser.add_argument("--out", type=Path, default=Path(out))

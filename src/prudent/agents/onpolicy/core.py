@@ -47,6 +47,42 @@ class OnPolicyConfig:
             raise ValueError("num_envs must be >= 1 and steps_per_update >= num_envs")
 
 
+@dataclass
+class FirstOrderConfig(OnPolicyConfig):
+    """Settings of the methods that step the policy with Adam over minibatch epochs (PPO, FOCOPS)."""
+
+    policy_lr: float = param(3e-4, "Adam learning rate of the policy")
+    epochs: int = param(10, "passes over the batch per update")
+    minibatch: int = param(64, "samples per policy gradient step")
+    max_grad_norm: float = param(0.5, "gradient-norm clip")
+
+
+def first_order_epochs(
+    agent, batch: dict[str, torch.Tensor], loss_fn: Callable[..., torch.Tensor], max_kl: float
+) -> dict[str, float]:
+    """Adam steps on `loss_fn(dist, idx, old)` over shuffled minibatches, for at most `epochs`
+    passes, stopping once the mean KL(old || new) over the batch exceeds `max_kl` (0: never).
+    `dist` is the policy at the rows `idx`, `old` the policy before the update at every row."""
+    cfg, obs = agent.cfg, batch["obs"]
+    with torch.no_grad():
+        old = agent.policy.distribution(obs)
+    kl, epochs = 0.0, 0
+    for epochs in range(1, cfg.epochs + 1):
+        perm = torch.randperm(len(obs), generator=agent.generator)
+        for start in range(0, len(obs), cfg.minibatch):
+            idx = perm[start : start + cfg.minibatch]
+            loss = loss_fn(agent.policy.distribution(obs[idx]), idx, old)
+            agent.policy_opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(agent.policy.parameters(), cfg.max_grad_norm)
+            agent.policy_opt.step()
+        with torch.no_grad():
+            kl = float(policy_kl(old, agent.policy.distribution(obs)).mean())
+        if max_kl and kl > max_kl:
+            break
+    return {"train/kl": kl, "train/policy_epochs": float(epochs)}
+
+
 def mlp(sizes: list[int], activation: str) -> nn.Sequential:
     act = {"tanh": nn.Tanh, "relu": nn.ReLU}[activation]
     layers: list[nn.Module] = []

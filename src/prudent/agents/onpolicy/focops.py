@@ -15,23 +15,19 @@ from dataclasses import dataclass
 
 import torch
 
-from prudent.agents.onpolicy.core import OnPolicyConfig, log_prob, policy_kl, select
+from prudent.agents.onpolicy.core import FirstOrderConfig, first_order_epochs, log_prob, policy_kl, select
 from prudent.config import param
 
 
 @dataclass
-class FOCOPSConfig(OnPolicyConfig):
-    """The FOCOPS paper's defaults (its Table 3)."""
+class FOCOPSConfig(FirstOrderConfig):
+    """The FOCOPS paper's defaults (its Table 3); policy steps as `FirstOrderConfig`."""
 
-    policy_lr: float = param(3e-4, "Adam learning rate of the policy")
-    epochs: int = param(10, "passes over the batch per update")
-    minibatch: int = param(64, "samples per policy gradient step")
     temperature: float = param(1.5, "lambda, the temperature of the nonparametric target")
     nu_init: float = param(0.0, "initial cost multiplier nu")
     nu_lr: float = param(0.01, "step of nu on (J_c - limit)")
     nu_max: float = param(2.0, "nu is clipped to [0, nu_max]")
     delta: float = param(0.02, "per-state KL bound of the projection (and the early-stopping mean KL)")
-    max_grad_norm: float = param(0.5, "gradient-norm clip")
 
 
 def focops_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
@@ -39,26 +35,12 @@ def focops_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
     nu = float(agent.extra.get("nu", cfg.nu_init))
     nu = min(max(nu + cfg.nu_lr * (float(batch["episode_cost"]) - agent.cost_limit), 0.0), cfg.nu_max)
     agent.extra["nu"] = nu
-    obs, act, logp_old = batch["obs"], batch["act"], batch["logp"]
     adv = batch["adv"] - nu * batch["cost_adv"]
-    with torch.no_grad():
-        old = agent.policy.distribution(obs)
-    B, kl, epochs = len(obs), 0.0, 0
-    for epochs in range(1, cfg.epochs + 1):
-        perm = torch.randperm(B, generator=agent.generator)
-        for start in range(0, B, cfg.minibatch):
-            idx = perm[start : start + cfg.minibatch]
-            dist = agent.policy.distribution(obs[idx])
-            kl_state = policy_kl(dist, select(old, idx))  # KL(pi_theta || pi_k) per state
-            ratio = torch.exp(log_prob(dist, act[idx]) - logp_old[idx])
-            inside = (kl_state.detach() <= cfg.delta).float()
-            loss = ((kl_state - ratio * adv[idx] / cfg.temperature) * inside).mean()
-            agent.policy_opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(agent.policy.parameters(), cfg.max_grad_norm)
-            agent.policy_opt.step()
-        with torch.no_grad():
-            kl = float(policy_kl(agent.policy.distribution(obs), old).mean())
-        if kl > cfg.delta:
-            break
-    return {"train/kl": kl, "train/policy_epochs": float(epochs), "safety/nu": nu}
+
+    def loss(dist, idx, old) -> torch.Tensor:
+        kl_state = policy_kl(dist, select(old, idx))  # KL(pi_theta || pi_k) per state
+        ratio = torch.exp(log_prob(dist, batch["act"][idx]) - batch["logp"][idx])
+        inside = (kl_state.detach() <= cfg.delta).float()
+        return ((kl_state - ratio * adv[idx] / cfg.temperature) * inside).mean()
+
+    return {**first_order_epochs(agent, batch, loss, cfg.delta), "safety/nu": nu}
