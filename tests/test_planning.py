@@ -170,3 +170,10 @@ def test_cap_penalty_decides_feasibility_per_candidate():
 
     assert elite_set(0.0) == [1, 4]  # 0.9 and 0.7
     assert elite_set(2.0) == [0, 5]  # costs 28.3 * a: only 0.05, 0.0 and 0.15 stay under 5; the best two
+
+
+def test_constrained_fallback_breaks_cost_ties_by_return():
+    costs = torch.tensor([1.0, 1.0, 2.0, 1.0, 0.5])
+    returns = torch.tensor([0.1, 0.9, 5.0, 0.5, -1.0])
+    picked = elites.constrained(returns, costs, k=3, threshold=0.0, tie_break=True)
+    assert picked.tolist() == [4, 1, 3]  # lowest cost first, then the best returns among the ties

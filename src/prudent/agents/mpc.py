@@ -59,6 +59,7 @@ class PlannerConfig:
     output: Literal["mean", "best"] = param("mean", "apply the final mean or the best elite")
     rule: Literal["top_k", "constrained"] = param("top_k", "elite rule (prudent.planning.elites)")
     min_feasible: int = param(0, "constrained rule: feasible candidates needed (0: = elites, CCEM)")
+    tie_break: bool = param(False, "constrained rule: rank equal-cost fallback elites by return")
     cost_penalty: float = param(0.0, "top_k rule: lambda in return - lambda * cost (MPC-CEM: 500)")
     cost_threshold: float | None = param(None, "feasible iff cost <= this; null: the env's cost limit")
     dtype: Literal["float32", "bfloat16", "auto"] = param("auto", "matmul precision of the rollouts")
@@ -142,7 +143,11 @@ class MPCAgent:
         if p.rule == "top_k":
             return functools.partial(elites.top_k, k=p.elites, penalty=p.cost_penalty)
         return functools.partial(
-            elites.constrained, k=p.elites, threshold=self.threshold, min_feasible=p.min_feasible or p.elites
+            elites.constrained,
+            k=p.elites,
+            threshold=self.threshold,
+            min_feasible=p.min_feasible or p.elites,
+            tie_break=p.tie_break,
         )
 
     # ----- acting -----------------------------------------------------------------------------
