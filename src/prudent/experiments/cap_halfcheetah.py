@@ -28,6 +28,7 @@ from pathlib import Path
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
+    check_choices,
     curve_stats,
     mean_plan_seconds,
     plot_curves,
@@ -135,11 +136,8 @@ def run(
     from prudent import envs
     from prudent.train.loop import resolve_config
 
-    unknown = [m for m in methods if m not in (*METHODS, *MODEL_FREE)]
-    if unknown:
-        raise ValueError(f"unknown method(s) {unknown}; valid choices: {', '.join((*METHODS, *MODEL_FREE))}")
-    if preset not in PRESETS:
-        raise ValueError(f"unknown preset '{preset}'; valid choices: {', '.join(PRESETS)}")
+    check_choices("method(s)", methods, (*METHODS, *MODEL_FREE))
+    check_choices("preset", [preset], list(PRESETS))
     algo = {m: m if m in MODEL_FREE else METHODS[m][0] for m in methods}
     per_method = {
         m: sweep_overrides(

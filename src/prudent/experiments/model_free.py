@@ -16,6 +16,7 @@ from prudent.agents.onpolicy import ONPOLICY_ALGORITHMS
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
+    check_choices,
     curve_stats,
     plot_curves,
     run_jobs,
@@ -79,9 +80,7 @@ def run(
     from prudent.train.loop import resolve_config
 
     envs.spec(env_id)
-    unknown = [a for a in algos if a not in ONPOLICY_ALGORITHMS]
-    if unknown:
-        raise ValueError(f"unknown algorithm(s) {unknown}; valid choices: {', '.join(ONPOLICY_ALGORITHMS)}")
+    check_choices("algorithm(s)", algos, list(ONPOLICY_ALGORITHMS))
     overrides = sweep_overrides(workers, ["checkpoint_every=50", *overrides])
     for algo in algos:  # fails early on a bad override
         resolve_config(algo, env_id, overrides=overrides)

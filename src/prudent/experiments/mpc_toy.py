@@ -17,6 +17,7 @@ from prudent.agents import MPC_ALGORITHMS
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
+    check_choices,
     curve_stats,
     mean_plan_seconds,
     plot_curves,
@@ -93,9 +94,7 @@ def run(
 
     if env_id not in TOY_ENVS:
         raise ValueError(f"unknown toy env '{env_id}'; valid choices: {', '.join(TOY_ENVS)}")
-    unknown = [a for a in algos if a not in MPC_ALGORITHMS]
-    if unknown:
-        raise ValueError(f"unknown MPC algorithm(s) {unknown}; valid choices: {', '.join(MPC_ALGORITHMS)}")
+    check_choices("MPC algorithm(s)", algos, list(MPC_ALGORITHMS))
     overrides = sweep_overrides(workers, overrides)
     _, agent_cfg = resolve_config(algos[0], env_id, overrides=overrides)  # fails early on a bad override
     jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]

@@ -27,6 +27,7 @@ from pathlib import Path
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
+    check_choices,
     curve_stats,
     mean_plan_seconds,
     plot_curves,
@@ -129,11 +130,8 @@ def run(
 
     for task in tasks:
         envs.spec(task)  # an unknown id names the valid ones
-    bad = [m for m in methods if m not in (*METHODS, *MODEL_FREE)]
-    if bad:
-        raise ValueError(f"unknown method(s) {bad}; valid choices: {', '.join((*METHODS, *MODEL_FREE))}")
-    if preset not in PRESETS:
-        raise ValueError(f"unknown preset '{preset}'; valid choices: {', '.join(PRESETS)}")
+    check_choices("method(s)", methods, (*METHODS, *MODEL_FREE))
+    check_choices("preset", [preset], list(PRESETS))
     common = [f"agent.random_episodes={random_episodes}", "checkpoint_every=5", *PRESETS[preset]["all"]]
     per_method = {
         m: sweep_overrides(

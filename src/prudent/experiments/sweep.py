@@ -70,6 +70,13 @@ def mean_plan_seconds(runs: Sequence[dict]) -> float | None:
     return float(np.mean(values)) if values else None
 
 
+def check_choices(kind: str, given: Sequence[str], valid: Sequence[str]) -> None:
+    """Raise ValueError naming the unknown entries of `given` and the valid choices."""
+    unknown = [g for g in given if g not in valid]
+    if unknown:
+        raise ValueError(f"unknown {kind} {unknown}; valid choices: {', '.join(valid)}")
+
+
 def curve_stats(stack: Mapping[str, np.ndarray]) -> dict[str, dict[str, list[float]]]:
     """Mean and std over runs of each stacked column: {column: {"mean": [...], "std": [...]}}."""
     return {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()}
