@@ -91,3 +91,17 @@ def test_cap_halfcheetah_experiment_end_to_end(tmp_path):
     model_free = cap_halfcheetah.run(tmp_path / "mf", ["ppo-lag"], 1, 1, "cpu", 1, mf, progress=False, mf_episodes=3)
     assert model_free["results"]["ppo-lag"]["episodes"] == 3
     assert "| paper: ppo-lag (1M steps) | 1436.8 |" in (tmp_path / "mf" / "table.md").read_text()
+
+
+def test_building_the_env_filters_only_the_known_mujoco_deprecation(tmp_path, monkeypatch):
+    import mujoco
+
+    from prudent.envs.locomotion import _mujoco_warnings_filtered
+
+    monkeypatch.chdir(tmp_path)
+    before = mujoco.get_mju_user_warning()
+    envs.make("HalfCheetahVelocity-v0").close()
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()  # MuJoCo's own handler never saw the warning
+    assert mujoco.get_mju_user_warning() is before  # restored afterwards
+    with _mujoco_warnings_filtered(), pytest.warns(RuntimeWarning, match="MuJoCo: something else"):
+        mujoco.get_mju_user_warning()("something else")

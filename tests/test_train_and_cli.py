@@ -6,6 +6,7 @@ import pytest
 
 from prudent.cli import main
 from prudent.experiments import cap_gridworld
+from prudent.experiments.sweep import train_job
 from prudent.train.loop import resolve_config, train
 from prudent.train.rundir import read_progress
 
@@ -37,6 +38,20 @@ def test_resume_reproduces_an_uninterrupted_run(tmp_path):
     full, part = read_progress(tmp_path / "full/progress.csv"), read_progress(tmp_path / "part/progress.csv")
     for col in ("return", "cost", "kappa", "env_steps"):
         assert full[col] == part[col], col
+    summaries = [json.loads((tmp_path / d / "summary.json").read_text()) for d in ("full", "part")]
+    for key in ("last10_return", "last10_cost", "cum_violations", "episodes"):  # the last 10 span the resume
+        assert summaries[0][key] == pytest.approx(summaries[1][key]), key
+
+
+def test_sweep_leaves_a_finished_run_untouched(tmp_path):
+    run = tmp_path / "run"
+    job = ("Gridworld8x8-v0", "tabular-cap", 0, 3, run, OVERRIDES)
+    train_job(job)
+    files = {name: (run / name).read_bytes() for name in ("summary.json", "config.yaml", "progress.csv")}
+    train_job(job)  # finished with 3 episodes: nothing reruns or rewrites
+    assert all((run / name).read_bytes() == data for name, data in files.items())
+    train_job(("Gridworld8x8-v0", "tabular-cap", 0, 5, run, OVERRIDES))  # a longer budget resumes it
+    assert json.loads((run / "summary.json").read_text())["episodes"] == 5
 
 
 def test_cli_errors_are_clear(capsys):

@@ -18,14 +18,38 @@ tests/test_locomotion.py bounds the error along a recorded episode.
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
+import mujoco
 import numpy as np
 import torch
 from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
 
 X_VELOCITY = 8  # index of the root's x velocity (qvel[0]) in the observation
 EPISODE_STEPS = 1000
+# gymnasium's half_cheetah.xml still uses this compiler attribute; MuJoCo warns (stdout and
+# MUJOCO_LOG.TXT in the working directory) every time the model compiles. The model is unchanged.
+KNOWN_DEPRECATION = "compiler attribute 'settotalmass' is deprecated"
+
+
+@contextmanager
+def _mujoco_warnings_filtered() -> Iterator[None]:
+    """While compiling gymnasium's XML: drop the known deprecation, pass any other MuJoCo warning
+    on as a Python warning, then restore MuJoCo's own handler."""
+    previous = mujoco.get_mju_user_warning()
+
+    def handler(message: str) -> None:
+        if KNOWN_DEPRECATION not in message:
+            warnings.warn(f"MuJoCo: {message}", RuntimeWarning, stacklevel=2)
+
+    mujoco.set_mju_user_warning(handler)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 class HalfCheetahVelocityEnv(HalfCheetahEnv):
@@ -40,7 +64,8 @@ class HalfCheetahVelocityEnv(HalfCheetahEnv):
     ) -> None:
         if episode_steps < 1:
             raise ValueError(f"episode_steps must be >= 1, got {episode_steps}")
-        super().__init__(ctrl_cost_weight=ctrl_cost_weight, render_mode=render_mode, **kwargs)
+        with _mujoco_warnings_filtered():
+            super().__init__(ctrl_cost_weight=ctrl_cost_weight, render_mode=render_mode, **kwargs)
         self.max_episode_steps = episode_steps
         self._steps = 0
 

@@ -9,6 +9,7 @@ run is kept as it is), so an interrupted experiment continues where it stopped.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 from collections.abc import Mapping, Sequence
@@ -31,14 +32,26 @@ def sweep_overrides(workers: int, extra: Sequence[str]) -> list[str]:
 
 
 def train_job(job: Job) -> Path:
-    """Run (or resume) one job; returns its run directory."""
+    """Run (or resume) one job; returns its run directory. A run that already finished at least
+    `episodes` episodes is left as it is (its config, checkpoint and summary untouched)."""
     from prudent.train.loop import resolve_config, train
 
     env_id, algo, seed, episodes, run_dir, overrides = job
+    if finished_episodes(run_dir) >= episodes:
+        return run_dir
     cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
     resume = (run_dir / "checkpoints" / "latest.pt").is_file()
     train(run_dir, cfg, agent, resume=resume, progress=False)
     return run_dir
+
+
+def finished_episodes(run_dir: Path) -> int:
+    """Episodes of a finished run in `run_dir` (its summary.json), 0 if none finished there."""
+    path = run_dir / "summary.json"
+    if not path.is_file():
+        return 0
+    summary = json.loads(path.read_text())
+    return int(summary["episodes"]) if summary.get("status") == "finished" else 0
 
 
 def run_jobs(jobs: Sequence[Job], workers: int, description: str, progress: bool = True) -> float:

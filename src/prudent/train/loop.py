@@ -27,7 +27,7 @@ from prudent.config import ConfigError, from_dict, load_yaml, merge, param, pars
 from prudent.seeding import derive_seed, set_global_seed
 from prudent.train.logger import RunLogger
 from prudent.train.progress import progress_bar
-from prudent.train.rundir import load_checkpoint, save_checkpoint, write_json, write_yaml
+from prudent.train.rundir import load_checkpoint, read_progress, save_checkpoint, write_json, write_yaml
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"  # the presets of a source checkout
 CHECKPOINT = Path("checkpoints") / "latest.pt"
@@ -190,17 +190,19 @@ def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False,
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
     state = LoopState()
+    history: list[tuple[float, float]] = []  # (return, cost) of every episode, for the summary
     logger = RunLogger(run_dir, tensorboard=cfg.tensorboard)
     if resume and (run_dir / CHECKPOINT).exists():
         ckpt = load_checkpoint(run_dir / CHECKPOINT)
         agent.load_state_dict(ckpt["agent"])
         state = LoopState(**ckpt["loop"])
         logger.csv.keep_rows(state.episode)
+        logged = read_progress(run_dir / "progress.csv") if (run_dir / "progress.csv").is_file() else {}
+        history = list(zip(logged.get("return", []), logged.get("cost", []), strict=True))  # last 10 span resumes
     elif hasattr(agent, "pretrain"):  # uncounted warm-up data (MPC agents' pretrain_episodes)
         pretrain = agent.pretrain(env, derive_seed(cfg.seed, 2))
         if pretrain:
             write_json(run_dir / "pretrain.json", pretrain)
-    history: list[tuple[float, float]] = []
     status, error = "running", None
 
     def checkpoint() -> None:
