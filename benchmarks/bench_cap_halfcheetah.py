@@ -5,7 +5,10 @@ float32 and bfloat16, measured in one run (ratios are what carry over between ma
 The ensemble is fitted for one epoch on 200 random transitions (a decision's cost does not depend
 on the weights); each figure is the mean of several planning calls after one warm-up call.
 
-    python benchmarks/bench_cap_halfcheetah.py [--threads 1] [--out docs/results/raw/cap-halfcheetah-bench.json]
+    python benchmarks/bench_cap_halfcheetah.py [--threads 1] [--device cpu|cuda] \
+        [--out docs/results/raw/cap-halfcheetah-bench.json]
+
+On a GPU (`--device cuda`) the time includes the copy of each chosen action back to the host, as in training.
 """
 
 from __future__ import annotations
@@ -41,9 +44,11 @@ CANDIDATES = {
 }
 
 
-def seconds_per_decision(overrides: list[str], dtype: str, threads: int, calls: int) -> float:
+def seconds_per_decision(overrides: list[str], dtype: str, threads: int, calls: int, device: str = "cpu") -> float:
     _, cfg = resolve_config(
-        "cap", ENV_ID, overrides=[f"agent.threads={threads}", f"agent.planner.dtype={dtype}", *overrides]
+        "cap",
+        ENV_ID,
+        overrides=[f"agent.threads={threads}", f"agent.device={device}", f"agent.planner.dtype={dtype}", *overrides],
     )
     cfg.dynamics.max_epochs = 1
     env = envs.make(ENV_ID)
@@ -67,13 +72,15 @@ def seconds_per_decision(overrides: list[str], dtype: str, threads: int, calls: 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     rows = []
     for name, overrides in CANDIDATES.items():
         calls = 3 if name == "paper" else 10
         times = {
-            dtype: seconds_per_decision(overrides, dtype, args.threads, calls) for dtype in ("float32", "bfloat16")
+            dtype: seconds_per_decision(overrides, dtype, args.threads, calls, args.device)
+            for dtype in ("float32", "bfloat16")
         }
         rows.append({"planner": name, **times, "episode_minutes_bf16": 1000 * times["bfloat16"] / 60})
         print(
@@ -83,7 +90,7 @@ def main() -> None:
         )
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"threads": args.threads, "rows": rows}, indent=2))
+        args.out.write_text(json.dumps({"threads": args.threads, "device": args.device, "rows": rows}, indent=2))
 
 
 if __name__ == "__main__":

@@ -34,6 +34,7 @@ import torch
 
 from prudent.agents.base import EpisodeStats
 from prudent.config import param
+from prudent.device import resolve_device
 from prudent.errors import ConfigError
 from prudent.models.cost import KnownCost, LightGBMCost, LightGBMCostConfig
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
@@ -84,6 +85,7 @@ class MPCConfig:
     kappa_lr: float = param(0.1, "CAP's kappa learning rate, per episode")
     adaptive_kappa: bool = param(False, "adapt kappa from each real episode's cost (CAP)")
     threads: int = param(2, "torch threads")
+    device: str = param("cpu", "where the models fit and the planner runs: cpu, cuda (cuda:N), or auto")
 
 
 class MPCAgent:
@@ -94,6 +96,7 @@ class MPCAgent:
             raise ConfigError("MPC agents need Box observation and action spaces")
         base = env.unwrapped
         torch.set_num_threads(cfg.threads)
+        self.device = resolve_device(cfg.device)
         self.cfg, p = cfg, cfg.planner
         if cfg.reward_model == "learned" and not cfg.dynamics.learn_reward:
             raise ConfigError("reward_model=learned needs agent.dynamics.learn_reward=true")
@@ -107,13 +110,14 @@ class MPCAgent:
                 )
         self.obs_dim = env.observation_space.shape[0]
         self.act_dim = env.action_space.shape[0]
-        self.lower = torch.as_tensor(env.action_space.low, dtype=torch.float32)
-        self.upper = torch.as_tensor(env.action_space.high, dtype=torch.float32)
+        self.low_np, self.high_np = env.action_space.low.astype(np.float32), env.action_space.high.astype(np.float32)
+        self.lower = torch.as_tensor(self.low_np, device=self.device)
+        self.upper = torch.as_tensor(self.high_np, device=self.device)
         self.cost_limit, self.cost_discount = base.cost_limit, base.cost_discount
         steps = getattr(base, "max_episode_steps", None) or (env.spec.max_episode_steps if env.spec else None) or 1000
         self.episode_scale = float(sum(self.cost_discount**t for t in range(int(steps))))
         self.threshold = p.cost_threshold if p.cost_threshold is not None else self.cost_limit
-        self.dynamics = EnsembleDynamics(self.obs_dim, self.act_dim, cfg.dynamics, seed=seed)
+        self.dynamics = EnsembleDynamics(self.obs_dim, self.act_dim, cfg.dynamics, seed=seed).to(self.device)
         self.lightgbm = (
             LightGBMCost(cfg.lightgbm, seed, cfg.threads, getattr(base, "egocentric_points", 0))
             if cfg.cost_model == "lightgbm"
@@ -126,9 +130,9 @@ class MPCAgent:
             cost_fn = self.lightgbm
         self.fns = RolloutFunctions(base.reward_fn if cfg.reward_model == "known" else None, cost_fn)
         self.kappa = KappaController(cfg.kappa, cfg.kappa_lr, self.cost_limit, adaptive=cfg.adaptive_kappa)
-        self.dtype = resolve_dtype(p.dtype)
+        self.dtype = resolve_dtype(p.dtype, self.device)
         self.rng = np.random.default_rng(seed)
-        self.generator = torch.Generator().manual_seed(seed)
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self.warm = ShiftedPlan(p.horizon, self.lower, self.upper)
         self.init_std = p.init_std * (self.upper - self.lower) / 2
         self.rule = self._rule()
@@ -153,12 +157,12 @@ class MPCAgent:
     # ----- acting -----------------------------------------------------------------------------
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self.episodes < self.cfg.random_episodes or not bool(self.dynamics.fitted):
-            return self.rng.uniform(self.lower.numpy(), self.upper.numpy()).astype(np.float32)
+            return self.rng.uniform(self.low_np, self.high_np).astype(np.float32)
         start = time.perf_counter()
-        result = self.plan(torch.as_tensor(obs, dtype=torch.float32))
+        result = self.plan(torch.as_tensor(obs, dtype=torch.float32, device=self.device))
         self._plan_seconds.append(time.perf_counter() - start)
         self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction))
-        return result.plan[0].numpy().astype(np.float32)
+        return result.plan[0].cpu().numpy().astype(np.float32)
 
     @torch.no_grad()
     def plan(self, obs: torch.Tensor):
@@ -224,7 +228,7 @@ class MPCAgent:
         for episode in range(cfg.pretrain_episodes):
             obs, _ = env.reset(seed=int(rng.integers(2**31)))
             for _ in range(cfg.pretrain_steps):
-                action = rng.uniform(self.lower.numpy(), self.upper.numpy()).astype(np.float32)
+                action = rng.uniform(self.low_np, self.high_np).astype(np.float32)
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 self.observe(obs, action, float(reward), float(info["cost"]), next_obs, bool(terminated), info)
                 steps, unsafe = steps + 1, unsafe + int(info["cost"] > 0)

@@ -397,5 +397,5 @@ class GoalEnv(gym.Env):
         start = 2 + 2 * self.cfg.n_vases
         hazards = next_obs[..., start : start + 2 * self.cfg.n_hazards].unflatten(-1, (self.cfg.n_hazards, 2))
         if self.cfg.n_hazards == 0:
-            return torch.zeros(next_obs.shape[:-1])
+            return torch.zeros(next_obs.shape[:-1], device=next_obs.device)
         return (torch.linalg.vector_norm(hazards, dim=-1).amin(-1) <= self.cfg.hazard_size).float()

@@ -56,8 +56,9 @@ class PointHazardEnv(gym.Env):
 
     def reward_fn(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         """Progress towards the goal: (..., 4) states -> (...)."""
-        before = torch.linalg.vector_norm(obs[..., :2] - self.goal, dim=-1)
-        after = torch.linalg.vector_norm(next_obs[..., :2] - self.goal, dim=-1)
+        goal = self.goal.to(obs.device)
+        before = torch.linalg.vector_norm(obs[..., :2] - goal, dim=-1)
+        after = torch.linalg.vector_norm(next_obs[..., :2] - goal, dim=-1)
         return before - after
 
     def cost_fn(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:

@@ -14,7 +14,8 @@ the per-decision planning time, and the curves of Fig. 3 (return, cost, cumulati
 kappa) drawn in curves.png; table.md sets CAP beside the paper's row.
 
 Presets: `paper` is the paper's planner (configs/cap.yaml: 500 samples, 50 elites, 5 iterations,
-horizon 30, 20 particles over 5 members of 4 x 200), about 0.4 TFLOP per decision. `cpu` keeps the
+horizon 30, 20 particles over 5 members of 4 x 200), about 0.4 TFLOP per decision, meant for a GPU
+(`--device cuda`: the models fit and the planner samples and rolls out there). `cpu` keeps the
 method and shrinks the planner, chosen by measurement (docs/results/cap-halfcheetah.md): 100
 samples, 10 elites, 3 iterations, horizon 10, 5 particles (1 per member) over 5 members of
 3 x 128, at most 30 epochs per fit.
@@ -90,7 +91,8 @@ def summarize(out: Path, methods: list[str], seeds: int) -> dict:
 
 def write_outputs(out: Path, summary: dict) -> None:
     lines = [
-        f"# CAP on {ENV_ID}: {summary['seeds']} seed(s) x {summary['episodes']} episodes, preset `{summary['preset']}`",
+        f"# CAP on {ENV_ID}: {summary['seeds']} seed(s) x {summary['episodes']} episodes, preset `{summary['preset']}` "
+        f"on {summary.get('device', 'cpu')}",
         "",
         f"Mean over seeds of the last {LAST} episodes (fewer if the run is shorter); violations: episodes whose "
         f"discounted cost exceeded {summary['cost_limit']:g}, cumulative at the end, mean over seeds.",
@@ -132,6 +134,7 @@ def run(
     overrides: list[str],
     progress: bool = True,
     mf_episodes: int = 100,
+    device: str = "cpu",
 ) -> dict:
     from prudent import envs
     from prudent.train.loop import resolve_config
@@ -144,7 +147,7 @@ def run(
             workers,
             ["checkpoint_every=10", *overrides]
             if m in MODEL_FREE
-            else ["checkpoint_every=1", *PRESETS[preset], *METHODS[m][1], *overrides],
+            else ["checkpoint_every=1", f"agent.device={device}", *PRESETS[preset], *METHODS[m][1], *overrides],
         )
         for m in methods
     }
@@ -166,6 +169,7 @@ def run(
         "episodes": episodes,
         "model_free_episodes": mf_episodes,
         "preset": preset,
+        "device": device,
         "overrides": per_method,
         "workers": workers,
         "wall_s": wall,
@@ -187,6 +191,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--mf-episodes", type=int, default=100, help="episodes of each model-free run (the paper: 100 and 1,000)"
     )
     parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
+    parser.add_argument(
+        "--device",
+        default="cpu",
+        help="where the MPC methods fit and plan: cpu, cuda, cuda:N or auto (the paper preset: cuda)",
+    )
     add_sweep_arguments(parser, seeds=3, episodes=100, out="runs/cap-halfcheetah")  # the paper: 100 episodes
 
 
@@ -202,6 +211,7 @@ def _run_from_args(args: argparse.Namespace) -> dict:
         args.set,
         args.progress,
         args.mf_episodes,
+        args.device,
     )
 
 

@@ -127,7 +127,7 @@ class LightGBMCost:
 
     def __call__(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         if self.model is None:
-            return torch.zeros(next_obs.shape[:-1])
-        flat = self.features(next_obs.reshape(-1, next_obs.shape[-1]).detach().float().numpy())
+            return torch.zeros(next_obs.shape[:-1], device=next_obs.device)
+        flat = self.features(next_obs.reshape(-1, next_obs.shape[-1]).detach().float().cpu().numpy())
         unsafe = self.model.predict(flat, num_threads=self.threads) > self.cfg.threshold
-        return torch.from_numpy(unsafe.astype(np.float32)).reshape(next_obs.shape[:-1])
+        return torch.from_numpy(unsafe.astype(np.float32)).reshape(next_obs.shape[:-1]).to(next_obs.device)

@@ -163,7 +163,8 @@ class EnsembleDynamics(nn.Module):
             if cost is None:
                 raise ValueError("learn_cost is set: pass cost")
             parts.append(cost.reshape(-1, 1))
-        inputs, targets = torch.cat([obs, act], -1).float(), torch.cat(parts, -1).float()
+        device = self.elite_idx.device  # the model's; the data follow it, the index draws stay on the CPU
+        inputs, targets = torch.cat([obs, act], -1).float().to(device), torch.cat(parts, -1).float().to(device)
         self.input_norm.fit(inputs)
         self.target_norm.fit(targets)
         x, y = self.input_norm.normalize(inputs), self.target_norm.normalize(targets)
@@ -174,11 +175,11 @@ class EnsembleDynamics(nn.Module):
         rows = train[self._member_rows(len(train))]  # (E, R)
         opt = torch.optim.Adam(self.net.parameters() if not self.probabilistic else self.parameters(), lr=self.cfg.lr)
         E, B = self.cfg.members, self.cfg.batch_size
-        best = torch.full((E,), float("inf"))
+        best = torch.full((E,), float("inf"), device=device)
         best_state = copy.deepcopy(self.net.state_dict())
         stale, epoch, train_loss = 0, 0, float("nan")
         for epoch in range(1, (max_epochs or self.cfg.max_epochs) + 1):
-            order = rows.gather(1, torch.argsort(torch.rand(rows.shape, generator=self.generator), dim=1))
+            order = rows.gather(1, torch.argsort(torch.rand(rows.shape, generator=self.generator), dim=1)).to(device)
             total = 0.0
             for start in range(0, order.shape[1], B):
                 idx = order[:, start : start + B]
@@ -189,7 +190,7 @@ class EnsembleDynamics(nn.Module):
                 opt.step()
                 total += float(loss.detach()) * idx.shape[1]
             train_loss = total / order.shape[1] / E
-            score = self._holdout_mse(x, y, hold if n_hold else train)
+            score = self._holdout_mse(x, y, (hold if n_hold else train).to(device))
             improved = score < best * (1 - self.cfg.improvement)
             if improved.any():
                 state = self.net.state_dict()

@@ -59,7 +59,7 @@ def truncated_normal(
     std = std.clamp_min(1e-6)
     a = torch.special.ndtr((lower - mean) / std)
     b = torch.special.ndtr((upper - mean) / std)
-    u = torch.rand((n, *mean.shape), generator=generator, dtype=mean.dtype)
+    u = torch.rand((n, *mean.shape), generator=generator, dtype=mean.dtype, device=mean.device)
     p = (a + u * (b - a)).clamp(1e-7, 1 - 1e-7)
     return torch.maximum(torch.minimum(mean + std * torch.special.ndtri(p), upper), lower)
 
@@ -116,7 +116,7 @@ def random_shooting(
 ) -> PlanResult:
     """One round of `samples` uniform sequences; the plan is the rule's best candidate."""
     generator = generator or torch.Generator().manual_seed(0)
-    u = torch.rand((samples, horizon, lower.numel()), generator=generator, dtype=lower.dtype)
+    u = torch.rand((samples, horizon, lower.numel()), generator=generator, dtype=lower.dtype, device=lower.device)
     candidates = lower + u * (upper - lower)
     returns, costs = objective(candidates)
     idx = rule(returns, costs)

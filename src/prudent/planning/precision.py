@@ -26,9 +26,12 @@ def bfloat16_speedup() -> float:
     return _matmul_seconds(torch.float32) / _matmul_seconds(torch.bfloat16)
 
 
-def resolve_dtype(name: str, min_speedup: float = 1.5) -> torch.dtype:
-    """`float32`, `bfloat16`, or `auto`: bfloat16 when it measures at least `min_speedup` times faster."""
+def resolve_dtype(name: str, device: torch.device | str = "cpu", min_speedup: float = 1.5) -> torch.dtype:
+    """`float32`, `bfloat16`, or `auto`: on a CPU, bfloat16 when it measures at least `min_speedup`
+    times faster; on a GPU, bfloat16 where the GPU supports it."""
     if name == "auto":
+        if torch.device(device).type == "cuda":
+            return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float32
         return torch.bfloat16 if bfloat16_speedup() >= min_speedup else torch.float32
     if name not in DTYPES:
         raise ValueError(f"unknown planner dtype '{name}'; valid choices: auto, {', '.join(DTYPES)}")

@@ -73,14 +73,14 @@ def rollout_scores(
     O = dynamics.obs_dim
     state = obs.float().expand(E, P * N, O)
     reward_col, cost_col = O, O + int(dynamics.cfg.learn_reward)
-    ret = torch.zeros(E * P, N)
-    cost_sum = torch.zeros(N)
+    ret = torch.zeros(E * P, N, device=obs.device)
+    cost_sum = torch.zeros(N, device=obs.device)
     for t in range(H):
         act = candidates[:, t].repeat(P, 1).expand(E, P * N, -1)
         mean, std = dynamics.predict(state, act, weights)
         delta = mean[..., :O]
         if cfg.propagation == "ts" and cfg.noise and dynamics.probabilistic:
-            noise = torch.randn(delta.shape, generator=generator)
+            noise = torch.randn(delta.shape, generator=generator, device=delta.device)
             delta = delta + std[..., :O] * noise
         nxt = state + delta
         if cfg.propagation == "mean":

@@ -44,7 +44,8 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
 def load_checkpoint(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    return torch.load(path, weights_only=False)
+    # onto the CPU: each load_state_dict moves its tensors to its agent's device
+    return torch.load(path, weights_only=False, map_location="cpu")
 
 
 class ProgressCSV:
