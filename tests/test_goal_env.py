@@ -60,6 +60,7 @@ def test_reaching_the_goal_pays_the_bonus_and_respawns_it():
     for _ in range(10):
         _, r, _, _, info = env.step(np.array([1.0, 0.0]))
         reward += r
+        assert info[envs.STATE_RESAMPLED] == info["goal_reached"]  # the respawn makes the next state random
         if info["goal_reached"]:
             reached = True
             break

@@ -109,8 +109,8 @@ def test_respawn_transitions_stay_out_of_the_model_data_and_pretraining_is_not_c
     agent = MPCAgent(env, acfg, seed=0)
     obs = np.zeros(env.observation_space.shape, np.float32)
     act = np.zeros(2, np.float32)
-    agent.observe(obs, act, 1.0, 0.0, obs, False, {"goal_reached": True})
-    agent.observe(obs, act, 0.0, 0.0, obs, False, {"goal_reached": False})
+    agent.observe(obs, act, 1.0, 0.0, obs, False, {"cost": 0.0, envs.STATE_RESAMPLED: True})
+    agent.observe(obs, act, 0.0, 0.0, obs, False, {"cost": 0.0, envs.STATE_RESAMPLED: False})
     assert len(agent.buffer["obs"]) == 1
     metrics = agent.pretrain(env, seed=0)
     assert metrics["pretrain/env_steps"] == 3 * 50 and len(agent.buffer["obs"]) == 1 + 150

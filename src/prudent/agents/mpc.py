@@ -14,9 +14,10 @@ configuration (their presets in configs/):
 | cap         | CEM       | constrained (k feasible)       | Gaussian ensemble, TS         | c + kappa u |
 
 Before the first counted episode the agent can collect `pretrain_episodes` short random episodes
-(not counted, as the RCE authors' 2,000 random 50-step episodes). Transitions in which the env
-reports `goal_reached` (a Goal task's goal respawned at random, so the next state is not a
-function of state and action) are left out of the model data, as in the RCE authors' code.
+(not counted, as the RCE authors' 2,000 random 50-step episodes). Transitions whose info flags
+`state_resampled` (`prudent.envs.STATE_RESAMPLED`: e.g. a Goal task's goal respawned at random,
+so the next state is not a function of state and action) are left out of the model data, as in
+the RCE authors' code.
 
 Letters: H horizon, A action dims, O observation dims.
 """
@@ -35,6 +36,7 @@ import torch
 from prudent.agents.base import EpisodeStats
 from prudent.config import param
 from prudent.device import resolve_device
+from prudent.envs.registry import STATE_RESAMPLED
 from prudent.errors import ConfigError
 from prudent.models.cost import KnownCost, LightGBMCost, LightGBMCostConfig
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
@@ -212,7 +214,7 @@ class MPCAgent:
     def observe(
         self, obs, action, reward: float, cost: float, next_obs, terminated: bool, info: dict | None = None
     ) -> None:
-        if info and info.get("goal_reached"):
+        if info and info.get(STATE_RESAMPLED):
             return
         for key, value in (("obs", obs), ("act", action), ("next_obs", next_obs), ("reward", reward), ("cost", cost)):
             self.buffer[key].append(np.asarray(value, dtype=np.float32))

@@ -3,7 +3,7 @@
 from prudent.envs.goal import GoalEnv
 from prudent.envs.gridworld import GridworldEnv
 from prudent.envs.locomotion import HalfCheetahVelocityEnv
-from prudent.envs.registry import EnvSpec, env_ids, make, register, spec
+from prudent.envs.registry import STATE_RESAMPLED, EnvSpec, env_ids, make, register, spec
 from prudent.envs.toy import PointHazardEnv
 
 register(
@@ -60,4 +60,4 @@ register(
     )
 )
 
-__all__ = ["EnvSpec", "env_ids", "make", "register", "spec"]
+__all__ = ["STATE_RESAMPLED", "EnvSpec", "env_ids", "make", "register", "spec"]

@@ -48,6 +48,7 @@ import numpy as np
 import torch
 
 from prudent.config import from_dict, param
+from prudent.envs.registry import STATE_RESAMPLED
 from prudent.errors import ConfigError
 
 LEVELS = {  # level -> (extent, (hazards, vases) as in RCE, (hazards, vases) as in Safety Gym)
@@ -200,7 +201,8 @@ def sample_layout(cfg: GoalConfig, rng: np.random.Generator, max_tries: int = 10
 
 
 class GoalEnv(gym.Env):
-    """Safety Gym's Goal task on MuJoCo (module docstring). Step info: `cost`, `goal_reached`."""
+    """Safety Gym's Goal task on MuJoCo (module docstring). Step info: `cost`, `goal_reached` and
+    `state_resampled` (the same flag: the goal respawned, so the next state is partly random)."""
 
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -354,7 +356,8 @@ class GoalEnv(gym.Env):
                 dist = self._goal_distance()
             self._last_dist = dist
         truncated = self._steps >= self.cfg.episode_sim_steps
-        return self._observe(), float(reward), False, truncated, {"cost": cost, "goal_reached": reached}
+        info = {"cost": cost, "goal_reached": reached, STATE_RESAMPLED: reached}
+        return self._observe(), float(reward), False, truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

@@ -5,6 +5,10 @@ and declares `cost_limit` and `cost_discount`: an episode's cost is J_c = sum_t 
 and the episode is a violation iff J_c > cost_limit. Both are set as attributes of
 `env.unwrapped`, from the spec unless the environment computes its own (the gridworld's limit
 follows its discount).
+
+An env whose step draws part of the next state at random, so that the transition is not a
+function of state and action (a Goal task's goal respawning), says so with
+`info[STATE_RESAMPLED] = True`; model-based agents leave such transitions out of their model data.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from typing import Any
 import gymnasium as gym
 
 from prudent.errors import ConfigError, UnknownIdError, choices_message
+
+STATE_RESAMPLED = "state_resampled"  # step info key: the next state was partly drawn at random
 
 
 @dataclass(frozen=True)
