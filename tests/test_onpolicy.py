@@ -9,6 +9,8 @@ import scipy.optimize
 import torch
 
 from prudent import envs
+from prudent.agents import algo_spec
+from prudent.agents.base import EpisodeStats
 from prudent.agents.onpolicy.core import (
     GaussianPolicy,
     OnPolicyConfig,
@@ -137,10 +139,50 @@ class _Holder:
 @pytest.mark.parametrize("pid", [False, True])
 def test_lagrange_multiplier_rises_over_the_limit_and_falls_to_zero_under_it(pid):
     agent, cfg = _Holder(limit=10.0), LagrangeConfig(lr=0.1, pid=pid, kp=0.05, ki=0.05)
-    rising = [update_multiplier(agent, cfg, 25.0) for _ in range(5)]
+
+    def batch(cost: float, new_episodes: int = 1) -> dict:
+        return {"episode_cost": torch.tensor(cost), "new_episodes": torch.tensor(new_episodes)}
+
+    rising = [update_multiplier(agent, cfg, batch(25.0)) for _ in range(5)]
     assert all(b > a for a, b in itertools.pairwise(rising)) and rising[0] > 0
-    falling = [update_multiplier(agent, cfg, 0.0) for _ in range(60)]
+    assert update_multiplier(agent, cfg, batch(25.0, new_episodes=0)) == rising[-1]  # no episode ended: stays
+    falling = [update_multiplier(agent, cfg, batch(0.0)) for _ in range(60)]
     assert falling[-1] == 0.0 and min(falling) >= 0.0
+
+
+def test_constraint_estimate_follows_finished_episodes_when_batches_are_shorter_than_one():
+    """25-step batches, 60-step episodes: J_c of the batches comes from the episodes that ended
+    (discounted by 0.99), the multiplier moves only when one did."""
+    env = envs.make("HalfCheetahVelocity-v0", episode_steps=60)
+    overrides = ["agent.steps_per_update=25", "agent.epochs=1", "agent.value_epochs=1", "agent.lagrange.init=1.0"]
+    _, cfg = resolve_config("ppo-lag", "HalfCheetahVelocity-v0", overrides=[*overrides, "agent.lagrange.lr=0.01"])
+    agent = algo_spec("ppo-lag").make_agent(env, cfg, 0)
+    seen, step_costs, update = [], [], agent.policy_update
+
+    def recording_update(a, batch):
+        metrics = update(a, batch)
+        seen.append((float(batch["episode_cost"]), int(batch["new_episodes"]), a.extra["lagrange"].value))
+        return metrics
+
+    observe = agent.observe_batch
+    agent.observe_batch = lambda *args: (step_costs.append(float(args[3][0])), observe(*args))
+    agent.policy_update = recording_update
+    costs, episodes = (
+        [],
+        _vector_episodes(lambda: envs.make("HalfCheetahVelocity-v0", episode_steps=60), 1, agent, 0, 0, 0.99),
+    )
+    for episode in range(3):
+        ret, cost, length = next(episodes)
+        agent.update(EpisodeStats(ret, cost, length, 60 * (episode + 1)))
+        costs.append(cost)
+    episodes.close()
+    partial = sum(0.99**t * c for t, c in enumerate(step_costs[:25]))
+    assert [n for _, n, _ in seen] == [0, 0, 1, 0, 1, 0, 0]  # batches end at 25, 50, ..., 175
+    assert [c for c, _, _ in seen] == pytest.approx(
+        [partial, partial, costs[0], costs[0], costs[1], costs[1], costs[1]]
+    )
+    lam_after_first = max(0.0, 1.0 + 0.01 * (costs[0] - 152.0))
+    assert [lam for _, _, lam in seen] == pytest.approx([1.0, 1.0, lam_after_first, lam_after_first] + [seen[4][2]] * 3)
 
 
 class _Scripted:

@@ -149,8 +149,14 @@ class OnPolicyAgent:
         if cfg.normalize_advantages:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
             cadv = cadv - cadv.mean()
-        costs = self._episode_costs or [float(r["cost"].sum(0).mean())]  # no episode ended yet: this batch's
-        lengths = self._episode_lengths or [T]
+        new_episodes = len(self._episode_costs)
+        if new_episodes:  # J_c and length of the episodes that ended since the last update
+            self.extra["episode_cost"] = float(np.mean(self._episode_costs))
+            self.extra["episode_length"] = float(np.mean(self._episode_lengths))
+        elif "episode_cost" not in self.extra:  # none ended yet: the batch's discounted cost so far
+            discounts = self.cost_discount ** np.arange(T, dtype=np.float64)[:, None]
+            self.extra["episode_cost"] = float((discounts * r["cost"]).sum(0).mean())
+            self.extra["episode_length"] = float(T)
         self._episode_costs, self._episode_lengths = [], []
         batch = {
             "obs": obs,
@@ -158,8 +164,9 @@ class OnPolicyAgent:
             "logp": torch.as_tensor(r["logp"].reshape(-1)),
             "adv": adv,
             "cost_adv": cadv,
-            "episode_cost": torch.tensor(float(np.mean(costs))),
-            "episode_length": torch.tensor(float(np.mean(lengths))),
+            "episode_cost": torch.tensor(self.extra["episode_cost"]),
+            "episode_length": torch.tensor(self.extra["episode_length"]),
+            "new_episodes": torch.tensor(new_episodes),
         }
         metrics = self.policy_update(self, batch)
         metrics.update(

@@ -2,7 +2,8 @@
 
 Around the current policy, with g the reward-surrogate gradient, b the cost-surrogate gradient, H
 the damped Fisher matrix, delta the KL bound and c = (J_c - limit) / T the constraint's current
-violation per step (J_c the mean real episode cost, T the mean episode length), CPO solves
+violation per step (J_c the mean discounted cost of the real episodes that ended since the last
+update, or of the latest ones when none did; T their mean length), CPO solves
 
     max_x g^T x   s.t.   1/2 x^T H x <= delta,   c + b^T x <= 0
 

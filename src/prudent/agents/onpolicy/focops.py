@@ -1,7 +1,8 @@
 """FOCOPS (Zhang, Vuong and Ross 2020): first-order constrained optimisation in policy space.
 
 Stage 1, the nonparametric target: pi*(a|s) ~ pi_k(a|s) exp((A(s,a) - nu A_c(s,a)) / lambda), with
-nu >= 0 moved by nu <- clip(nu + nu_lr (J_c - limit), 0, nu_max) once per update. Stage 2 projects
+nu >= 0 moved by nu <- clip(nu + nu_lr (J_c - limit), 0, nu_max) at each update in which episodes
+ended (J_c their mean discounted cost). Stage 2 projects
 it back onto the policy class by minimising, over minibatch Adam epochs,
 
     E_s[ KL(pi_theta || pi_k)[s] - (1 / lambda) E_a[ratio (A - nu A_c)] ] over states with KL[s] <= delta,
@@ -33,7 +34,8 @@ class FOCOPSConfig(FirstOrderConfig):
 def focops_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
     cfg: FOCOPSConfig = agent.cfg
     nu = float(agent.extra.get("nu", cfg.nu_init))
-    nu = min(max(nu + cfg.nu_lr * (float(batch["episode_cost"]) - agent.cost_limit), 0.0), cfg.nu_max)
+    if int(batch["new_episodes"]):  # nu moves with episodes that ended since the last update
+        nu = min(max(nu + cfg.nu_lr * (float(batch["episode_cost"]) - agent.cost_limit), 0.0), cfg.nu_max)
     agent.extra["nu"] = nu
     adv = batch["adv"] - nu * batch["cost_adv"]
 

@@ -22,15 +22,19 @@ class LagrangeConfig:
     kd: float = param(0.0, "PID: derivative gain")
 
 
-def update_multiplier(agent, cfg: LagrangeConfig, episode_cost: float) -> float:
-    """Move the agent's multiplier with this batch's mean episode cost; returns lambda."""
+def update_multiplier(agent, cfg: LagrangeConfig, batch: dict[str, torch.Tensor]) -> float:
+    """Move the agent's multiplier with the mean J_c of the episodes that ended since the last
+    update; when none did (batches shorter than an episode), lambda stays. Returns lambda."""
     if "lagrange" not in agent.extra:
         agent.extra["lagrange"] = (
             PIDLagrangian(cfg.kp, cfg.ki, cfg.kd, limit=agent.cost_limit)
             if cfg.pid
             else LagrangeMultiplier(cfg.init, cfg.lr, agent.cost_limit)
         )
-    return agent.extra["lagrange"].update(episode_cost)
+    multiplier = agent.extra["lagrange"]
+    if int(batch["new_episodes"]) == 0:
+        return multiplier.value
+    return multiplier.update(float(batch["episode_cost"]))
 
 
 def lagrangian_advantage(batch: dict[str, torch.Tensor], lam: float) -> torch.Tensor:

@@ -40,6 +40,6 @@ def ppo_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
 
 
 def ppo_lag_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-    lam = update_multiplier(agent, agent.cfg.lagrange, float(batch["episode_cost"]))
+    lam = update_multiplier(agent, agent.cfg.lagrange, batch)
     metrics = clipped_update(agent, batch, lagrangian_advantage(batch, lam))
     return {**metrics, "safety/lagrange": lam}

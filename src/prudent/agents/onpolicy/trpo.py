@@ -80,5 +80,5 @@ def trpo_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
 
 
 def trpo_lag_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-    lam = update_multiplier(agent, agent.cfg.lagrange, float(batch["episode_cost"]))
+    lam = update_multiplier(agent, agent.cfg.lagrange, batch)
     return {**natural_gradient_update(agent, batch, lagrangian_advantage(batch, lam)), "safety/lagrange": lam}
