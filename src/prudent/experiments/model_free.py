@@ -32,7 +32,7 @@ def summarize(out: Path, algos: list[str], seeds: int) -> dict:
     results = {}
     for algo in algos:
         dirs = [out / "runs" / f"{algo}-s{s}" for s in range(seeds)]
-        stack, _ = stacked_runs(dirs, ("return", "cost", "cum_violations", "env_steps"))
+        stack, _ = stacked_runs(dirs, ("return", "cost", "cum_violations", "env_steps", "wall_s"))
         results[algo] = {
             "episodes": stack["return"].shape[1],
             "env_steps": float(stack["env_steps"][:, -1].mean()),
@@ -40,28 +40,31 @@ def summarize(out: Path, algos: list[str], seeds: int) -> dict:
             "last10_cost": float(stack["cost"][:, -LAST:].mean()),
             "last10_cost_per_seed": stack["cost"][:, -LAST:].mean(1).tolist(),
             "violations": float(stack["cum_violations"][:, -1].mean()),
-            "curves": curve_stats({k: v for k, v in stack.items() if k != "env_steps"}),
+            "run_wall_s": float(stack["wall_s"][:, -1].mean()),
+            "curves": curve_stats({k: v for k, v in stack.items() if k not in ("env_steps", "wall_s")}),
         }
     return results
 
 
 def write_outputs(out: Path, summary: dict) -> None:
+    counts = {m["episodes"] for m in summary["results"].values()}
+    budget = f" x {counts.pop()} episodes" if len(counts) == 1 else " (episodes per algorithm: see env steps)"
     lines = [
-        f"# Model-free baselines on {summary['env']}: {summary['seeds']} seeds x {summary['episodes']} episodes",
+        f"# Model-free baselines on {summary['env']}: {summary['seeds']} seeds{budget}",
         "",
         f"Mean over seeds of the last {LAST} episodes; the cost limit is {summary['cost_limit']:g}; violations: "
-        "episodes over it, cumulative, mean over seeds.",
+        "episodes over it, cumulative, mean over seeds; run wall time: mean over seeds, as the runs logged it.",
         "",
-        "| algo | env steps | return | cost | cost per seed | violations |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| algo | env steps | return | cost | cost per seed | violations | run wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for algo, m in summary["results"].items():
         per_seed = ", ".join(f"{c:.1f}" for c in m["last10_cost_per_seed"])
         lines.append(
             f"| {algo} | {m['env_steps']:.0f} | {m['last10_return']:.2f} | {m['last10_cost']:.2f} | {per_seed} "
-            f"| {m['violations']:.1f} |"
+            f"| {m['violations']:.1f} | {m['run_wall_s']:.0f} |"
         )
-    lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
+    lines += ["", f"This invocation: {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
     write_atomic(out / "table.md", "\n".join(lines))
     plot_curves(summary["results"], ("return", "cost", "cum_violations"), out / "curves.png", summary["cost_limit"])
 
