@@ -103,8 +103,9 @@ def write_outputs(out: Path, summary: dict) -> None:
     for method, m in summary["results"].items():
         plan = f"{m['plan_s']:.4f}" if m["plan_s"] is not None else "-"
         per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
+        label = f"{method} ({m['episodes']} episodes)" if method in MODEL_FREE else method  # own budget
         lines.append(
-            f"| {method} | {m['last10_return']:.1f} | {m['last10_cost']:.1f} | {m['violations']:.2f} "
+            f"| {label} | {m['last10_return']:.1f} | {m['last10_cost']:.1f} | {m['violations']:.2f} "
             f"| {per_seed} | {plan} |"
         )
     r, c, v = PAPER_CAP
