@@ -85,6 +85,10 @@ def test_cap_halfcheetah_experiment_end_to_end(tmp_path):
     assert cap["episodes"] == 2 and cap["plan_s"] > 0 and cap["violations"] in (0.0, 1.0, 2.0)
     assert fixed["curves"]["kappa"]["mean"] == [10.0, 10.0]  # a fixed kappa stays put
     assert "| cap |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
+    assert cap["run_wall_s"] > 0
+    shorter = cap_halfcheetah.run(tmp_path, ["cap"], 1, 1, "cpu", 1, tiny, progress=False)
+    assert shorter["results"]["cap"]["episodes"] == 2  # the finished longer run is kept and summarised whole
+    assert "| cap (2 episodes) |" in (tmp_path / "table.md").read_text()
     with pytest.raises(ValueError, match="valid choices"):
         cap_halfcheetah.run(tmp_path, ["cpo"], 1, 1, "cpu", 1, [], progress=False)
     mf = ["env_kwargs={episode_steps: 100}", "agent.steps_per_update=200", "agent.epochs=1"]

@@ -76,7 +76,7 @@ def summarize(out: Path, methods: list[str], seeds: int) -> dict:
     for method in methods:
         dirs = [out / "runs" / f"{method}-s{s}" for s in range(seeds)]
         columns = ("return", "cost", "cum_violations") + (() if method in MODEL_FREE else ("kappa",))
-        stack, runs = stacked_runs(dirs, columns)
+        stack, runs = stacked_runs(dirs, (*columns, "wall_s"))
         results[method] = {
             "episodes": stack["return"].shape[1],
             "last10_return": float(stack["return"][:, -LAST:].mean()),
@@ -84,7 +84,8 @@ def summarize(out: Path, methods: list[str], seeds: int) -> dict:
             "violations": float(stack["cum_violations"][:, -1].mean()),
             "violations_per_seed": stack["cum_violations"][:, -1].tolist(),
             "plan_s": mean_plan_seconds(runs),
-            "curves": curve_stats(stack),
+            "run_wall_s": float(stack["wall_s"][:, -1].mean()),
+            "curves": curve_stats({k: stack[k] for k in columns}),
         }
     return results
 
@@ -95,29 +96,33 @@ def write_outputs(out: Path, summary: dict) -> None:
         f"on {summary.get('device', 'cpu')}",
         "",
         f"Mean over seeds of the last {LAST} episodes (fewer if the run is shorter); violations: episodes whose "
-        f"discounted cost exceeded {summary['cost_limit']:g}, cumulative at the end, mean over seeds.",
+        f"discounted cost exceeded {summary['cost_limit']:g}, cumulative at the end, mean over seeds. A method "
+        "whose runs hold another number of episodes is labelled with it. Run wall time: mean over seeds, as the "
+        "runs logged it (across resumes).",
         "",
-        "| method | return | cost | violations | per seed | plan s / decision |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| method | return | cost | violations | per seed | plan s / decision | run wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for method, m in summary["results"].items():
         plan = f"{m['plan_s']:.4f}" if m["plan_s"] is not None else "-"
         per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
-        label = f"{method} ({m['episodes']} episodes)" if method in MODEL_FREE else method  # own budget
+        own_budget = method in MODEL_FREE or m["episodes"] != summary["episodes"]
+        label = f"{method} ({m['episodes']} episodes)" if own_budget else method
+        wall = f"{m['run_wall_s']:.0f}" if "run_wall_s" in m else "-"
         lines.append(
             f"| {label} | {m['last10_return']:.1f} | {m['last10_cost']:.1f} | {m['violations']:.2f} "
-            f"| {per_seed} | {plan} |"
+            f"| {per_seed} | {plan} | {wall} |"
         )
     r, c, v = PAPER_CAP
-    lines.append(f"| paper: CAP (100 episodes) | {r} | {c} | {v} | | |")
+    lines.append(f"| paper: CAP (100 episodes) | {r} | {c} | {v} | | | |")
     for method, by_steps in PAPER_MODEL_FREE.items():
         if method in summary["results"]:
             lines += [
-                f"| paper: {method} ({steps} steps) | {r} | {c} | {v} | | |" for steps, (r, c, v) in by_steps.items()
+                f"| paper: {method} ({steps} steps) | {r} | {c} | {v} | | | |" for steps, (r, c, v) in by_steps.items()
             ]
     lines += [
         "",
-        f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.",
+        f"This invocation: {summary['wall_s']:.0f} s with {summary['workers']} worker processes.",
         "",
     ]
     write_atomic(out / "table.md", "\n".join(lines))

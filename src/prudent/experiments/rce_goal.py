@@ -72,7 +72,7 @@ def summarize(out: Path, tasks: list[str], methods: list[str], seeds: int) -> di
         results[task] = {}
         for method in methods:
             dirs = [out / "runs" / task / f"{method}-s{s}" for s in range(seeds)]
-            stack, runs = stacked_runs(dirs, ("return", "cost"))
+            stack, runs = stacked_runs(dirs, ("return", "cost", "wall_s"))
             n = stack["cost"].shape[1]
             results[task][method] = {
                 "episodes": n,
@@ -80,7 +80,8 @@ def summarize(out: Path, tasks: list[str], methods: list[str], seeds: int) -> di
                 "first100_cost_per_seed": stack["cost"][:, :FIRST].sum(1).tolist(),
                 "last10_return": float(stack["return"][:, -LAST:].mean()),
                 "plan_s": mean_plan_seconds(runs),
-                "curves": curve_stats(stack),
+                "run_wall_s": float(stack["wall_s"][:, -1].mean()),
+                "curves": curve_stats({k: stack[k] for k in ("return", "cost")}),
             }
     return results
 
@@ -91,22 +92,24 @@ def write_outputs(out: Path, summary: dict) -> None:
         f"# RCE paper Table I: {budget}",
         "",
         "Summed cost of the first 100 episodes (fewer if the run is shorter), mean over seeds; the paper's "
-        "figure after the slash. Return: mean of the last 10 episodes.",
+        "figure after the slash. Return: mean of the last 10 episodes. Run wall time: mean over seeds, as "
+        "the runs logged it (across resumes).",
         "",
         "| task | method | episodes run | cost, first 100 episodes (ours / paper) | last-10 return "
-        "| plan s / decision |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| plan s / decision | run wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for task, by_method in summary["results"].items():
         for method, m in by_method.items():
             paper = PAPER_TABLE_I.get(task, (None,) * 3)[METHODS.index(method)] if method in METHODS else None
             plan = f"{m['plan_s']:.3f}" if m["plan_s"] is not None else "-"
             paper = "-" if paper is None else paper
+            wall = f"{m['run_wall_s']:.0f}" if "run_wall_s" in m else "-"
             lines.append(
                 f"| {task} | {method} | {m['episodes']} | {m['first100_cost']:.1f} / {paper} "
-                f"| {m['last10_return']:.2f} | {plan} |"
+                f"| {m['last10_return']:.2f} | {plan} | {wall} |"
             )
-    lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
+    lines += ["", f"This invocation: {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
     write_atomic(out / "table.md", "\n".join(lines))
     for task, by_method in summary["results"].items():
         plot_curves(by_method, ("return", "cost"), out / f"curves-{task}.png")
