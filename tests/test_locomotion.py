@@ -86,9 +86,11 @@ def test_cap_halfcheetah_experiment_end_to_end(tmp_path):
     assert fixed["curves"]["kappa"]["mean"] == [10.0, 10.0]  # a fixed kappa stays put
     assert "| cap |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
     assert cap["run_wall_s"] > 0
-    shorter = cap_halfcheetah.run(tmp_path, ["cap"], 1, 1, "cpu", 1, tiny, progress=False)
-    assert shorter["results"]["cap"]["episodes"] == 2  # the finished longer run is kept and summarised whole
-    assert "| cap (2 episodes) |" in (tmp_path / "table.md").read_text()
+    cap_halfcheetah.run(tmp_path, ["cap"], 1, 3, "cpu", 1, tiny, progress=False)  # resumes for one episode
+    mixed = cap_halfcheetah.run(tmp_path, ["cap", "kappa-10"], 1, 2, "cpu", 1, tiny, progress=False)
+    assert mixed["results"]["cap"]["episodes"] == 3  # a finished longer run is kept and summarised whole
+    table = (tmp_path / "table.md").read_text()
+    assert "| cap (3 episodes) |" in table and "| kappa-10 (2 episodes) |" in table
     with pytest.raises(ValueError, match="valid choices"):
         cap_halfcheetah.run(tmp_path, ["cpo"], 1, 1, "cpu", 1, [], progress=False)
     mf = ["env_kwargs={episode_steps: 100}", "agent.steps_per_update=200", "agent.epochs=1"]

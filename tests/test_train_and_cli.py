@@ -4,7 +4,9 @@ import json
 
 import pytest
 
+from prudent import envs
 from prudent.cli import main
+from prudent.errors import ConfigError
 from prudent.experiments import cap_gridworld
 from prudent.experiments.sweep import train_job
 from prudent.train.loop import resolve_config, train
@@ -83,3 +85,18 @@ def test_cap_gridworld_experiment_end_to_end(tmp_path):
     assert (out / "table.md").read_text().count("| cap |") == 1
     assert (out / "curves.png").stat().st_size > 1000
     assert main(["plot", str(out), "--out", str(tmp_path / "e.png"), "--metrics", "return,kappa"]) == 0
+
+
+def test_env_kwargs_cost_limit_sets_the_limit_runs_are_scored_under(tmp_path):
+    violations = {}
+    for limit in (0.0, 1e9):
+        overrides = [*OVERRIDES, "episodes=4", f"env_kwargs={{cost_limit: {limit}}}"]
+        cfg, agent = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=overrides)
+        summary = train(tmp_path / f"limit-{limit:g}", cfg, agent, progress=False)
+        cols = read_progress(tmp_path / f"limit-{limit:g}" / "progress.csv")
+        assert summary["cost_limit"] == limit
+        assert list(cols["violation"]) == [float(c > limit) for c in cols["cost"]]
+        violations[limit] = summary["cum_violations"]
+    assert violations[0.0] > 0 and violations[1e9] == 0
+    with pytest.raises(ConfigError, match="cost_limit must be a finite number"):
+        envs.make("Gridworld8x8-v0", cost_limit=float("nan"))

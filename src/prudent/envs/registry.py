@@ -4,7 +4,8 @@ Every registered id builds a standard `gymnasium.Env` whose step info carries `c
 and declares `cost_limit` and `cost_discount`: an episode's cost is J_c = sum_t cost_discount**t c_t
 and the episode is a violation iff J_c > cost_limit. Both are set as attributes of
 `env.unwrapped`, from the spec unless the environment computes its own (the gridworld's limit
-follows its discount).
+follows its discount). `make(env_id, cost_limit=L)` sets another limit (a tighter or a looser
+constraint; `env_kwargs={cost_limit: L}` in a run's config).
 
 An env whose step draws part of the next state at random, so that the transition is not a
 function of state and action (a Goal task's goal respawning), says so with
@@ -14,6 +15,7 @@ function of state and action (a Goal task's goal respawning), says so with
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -71,17 +73,25 @@ def _check_kwargs(env_spec: EnvSpec, kwargs: dict[str, Any]) -> None:
         return  # the constructor validates its own keyword arguments
     for key in kwargs:
         if key not in params:
-            raise ConfigError(f"environment '{env_spec.id}': " + choices_message("keyword argument", key, params))
+            valid = [*params, "cost_limit"]
+            raise ConfigError(f"environment '{env_spec.id}': " + choices_message("keyword argument", key, valid))
 
 
-def make(env_id: str, **kwargs: Any) -> gym.Env:
-    """Build the environment `env_id` with keyword arguments over the spec's defaults."""
+def make(env_id: str, cost_limit: float | None = None, **kwargs: Any) -> gym.Env:
+    """Build the environment `env_id` with keyword arguments over the spec's defaults; `cost_limit`
+    replaces the limit on the discounted episode cost (default: the spec's or the env's own)."""
     env_spec = spec(env_id)
+    if cost_limit is not None and (
+        isinstance(cost_limit, bool) or not isinstance(cost_limit, int | float) or not math.isfinite(cost_limit)
+    ):
+        raise ConfigError(f"environment '{env_id}': cost_limit must be a finite number, got {cost_limit!r}")
     merged = {**env_spec.kwargs, **kwargs}
     _check_kwargs(env_spec, merged)
     env = env_spec.entry_point(**merged)
     base = env.unwrapped
-    if not hasattr(base, "cost_limit"):
+    if cost_limit is not None:
+        base.cost_limit = float(cost_limit)
+    elif not hasattr(base, "cost_limit"):
         base.cost_limit = env_spec.cost_limit
     if not hasattr(base, "cost_discount"):
         base.cost_discount = env_spec.cost_discount

@@ -34,6 +34,7 @@ from prudent.experiments.sweep import (
     mean_plan_seconds,
     plot_curves,
     run_jobs,
+    runs_cost_limit,
     stacked_runs,
     sweep_overrides,
 )
@@ -91,8 +92,11 @@ def summarize(out: Path, methods: list[str], seeds: int) -> dict:
 
 
 def write_outputs(out: Path, summary: dict) -> None:
+    counts = {m["episodes"] for method, m in summary["results"].items() if method not in MODEL_FREE}
+    episodes = counts.pop() if len(counts) == 1 else None
+    budget = f" x {episodes} episodes" if episodes is not None else " (episodes per method: see the labels)"
     lines = [
-        f"# CAP on {ENV_ID}: {summary['seeds']} seed(s) x {summary['episodes']} episodes, preset `{summary['preset']}` "
+        f"# CAP on {ENV_ID}: {summary['seeds']} seed(s){budget}, preset `{summary['preset']}` "
         f"on {summary.get('device', 'cpu')}",
         "",
         f"Mean over seeds of the last {LAST} episodes (fewer if the run is shorter); violations: episodes whose "
@@ -106,7 +110,7 @@ def write_outputs(out: Path, summary: dict) -> None:
     for method, m in summary["results"].items():
         plan = f"{m['plan_s']:.4f}" if m["plan_s"] is not None else "-"
         per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
-        own_budget = method in MODEL_FREE or m["episodes"] != summary["episodes"]
+        own_budget = method in MODEL_FREE or m["episodes"] != episodes
         label = f"{method} ({m['episodes']} episodes)" if own_budget else method
         wall = f"{m['run_wall_s']:.0f}" if "run_wall_s" in m else "-"
         lines.append(
@@ -142,7 +146,6 @@ def run(
     mf_episodes: int = 100,
     device: str = "cpu",
 ) -> dict:
-    from prudent import envs
     from prudent.train.loop import resolve_config
 
     check_choices("method(s)", methods, (*METHODS, *MODEL_FREE))
@@ -179,7 +182,7 @@ def run(
         "overrides": per_method,
         "workers": workers,
         "wall_s": wall,
-        "cost_limit": envs.spec(ENV_ID).cost_limit,
+        "cost_limit": runs_cost_limit([job[4] for job in jobs]),  # the spec's, or env_kwargs' cost_limit
         "results": summarize(out, methods, seeds),
     }
     write_json(out / "summary.json", summary)

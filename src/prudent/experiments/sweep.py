@@ -54,6 +54,14 @@ def finished_episodes(run_dir: Path) -> int:
     return int(summary["episodes"]) if summary.get("status") == "finished" else 0
 
 
+def runs_cost_limit(run_dirs: Sequence[Path]) -> float:
+    """The cost limit the runs in `run_dirs` were trained and scored under (their summary.json)."""
+    limits = sorted({float(json.loads((d / "summary.json").read_text())["cost_limit"]) for d in run_dirs})
+    if len(limits) != 1:
+        raise ValueError(f"the runs were scored under different cost limits {limits}; summarise them apart")
+    return limits[0]
+
+
 def run_jobs(jobs: Sequence[Job], workers: int, description: str, progress: bool = True) -> float:
     """All jobs, in `workers` spawned processes (1: in this process), with a progress bar; returns
     the wall time in seconds."""
