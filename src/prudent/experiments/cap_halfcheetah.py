@@ -97,7 +97,7 @@ def write_outputs(out: Path, summary: dict) -> None:
     budget = f" x {episodes} episodes" if episodes is not None else " (episodes per method: see the labels)"
     lines = [
         f"# CAP on {ENV_ID}: {summary['seeds']} seed(s){budget}, preset `{summary['preset']}` "
-        f"on {summary.get('device', 'cpu')}",
+        f"on {summary.get('device', 'cpu')}, cost limit {summary['cost_limit']:g}",
         "",
         f"Mean over seeds of the last {LAST} episodes (fewer if the run is shorter); violations: episodes whose "
         f"discounted cost exceeded {summary['cost_limit']:g}, cumulative at the end, mean over seeds. A method "
