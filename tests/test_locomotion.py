@@ -85,7 +85,7 @@ def test_cap_halfcheetah_experiment_end_to_end(tmp_path):
     assert cap["episodes"] == 2 and cap["plan_s"] > 0 and cap["violations"] in (0.0, 1.0, 2.0)
     assert fixed["curves"]["kappa"]["mean"] == [10.0, 10.0]  # a fixed kappa stays put
     assert "| cap |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
-    assert cap["run_wall_s"] > 0
+    assert cap["run_wall_s"] > 0 and summary["cost_limit"] == 152.0
     cap_halfcheetah.run(tmp_path, ["cap"], 1, 3, "cpu", 1, tiny, progress=False)  # resumes for one episode
     mixed = cap_halfcheetah.run(tmp_path, ["cap", "kappa-10"], 1, 2, "cpu", 1, tiny, progress=False)
     assert mixed["results"]["cap"]["episodes"] == 3  # a finished longer run is kept and summarised whole

@@ -8,7 +8,7 @@ from prudent import envs
 from prudent.cli import main
 from prudent.errors import ConfigError
 from prudent.experiments import cap_gridworld
-from prudent.experiments.sweep import train_job
+from prudent.experiments.sweep import runs_cost_limit, train_job
 from prudent.train.loop import resolve_config, train
 from prudent.train.rundir import read_progress
 
@@ -98,5 +98,8 @@ def test_env_kwargs_cost_limit_sets_the_limit_runs_are_scored_under(tmp_path):
         assert list(cols["violation"]) == [float(c > limit) for c in cols["cost"]]
         violations[limit] = summary["cum_violations"]
     assert violations[0.0] > 0 and violations[1e9] == 0
+    assert runs_cost_limit([tmp_path / "limit-0"]) == 0.0
+    with pytest.raises(ValueError, match="different cost limits"):
+        runs_cost_limit([tmp_path / "limit-0", tmp_path / "limit-1e+09"])
     with pytest.raises(ConfigError, match="cost_limit must be a finite number"):
         envs.make("Gridworld8x8-v0", cost_limit=float("nan"))
