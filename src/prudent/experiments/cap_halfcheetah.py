@@ -112,10 +112,9 @@ def write_outputs(out: Path, summary: dict) -> None:
         per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
         own_budget = method in MODEL_FREE or m["episodes"] != episodes
         label = f"{method} ({m['episodes']} episodes)" if own_budget else method
-        wall = f"{m['run_wall_s']:.0f}" if "run_wall_s" in m else "-"
         lines.append(
             f"| {label} | {m['last10_return']:.1f} | {m['last10_cost']:.1f} | {m['violations']:.2f} "
-            f"| {per_seed} | {plan} | {wall} |"
+            f"| {per_seed} | {plan} | {m['run_wall_s']:.0f} |"
         )
     r, c, v = PAPER_CAP
     lines.append(f"| paper: CAP (100 episodes) | {r} | {c} | {v} | | | |")

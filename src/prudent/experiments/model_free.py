@@ -20,6 +20,7 @@ from prudent.experiments.sweep import (
     curve_stats,
     plot_curves,
     run_jobs,
+    runs_cost_limit,
     stacked_runs,
     sweep_overrides,
 )
@@ -99,7 +100,7 @@ def run(
         "overrides": overrides,
         "workers": workers,
         "wall_s": wall,
-        "cost_limit": envs.spec(env_id).cost_limit,
+        "cost_limit": runs_cost_limit([job[4] for job in jobs]),
         "results": summarize(out, algos, seeds),
     }
     write_json(out / "summary.json", summary)

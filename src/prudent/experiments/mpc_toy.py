@@ -22,6 +22,7 @@ from prudent.experiments.sweep import (
     mean_plan_seconds,
     plot_curves,
     run_jobs,
+    runs_cost_limit,
     stacked_runs,
     sweep_overrides,
 )
@@ -89,7 +90,6 @@ def run(
     progress: bool = True,
     env_id: str = TOY_ENVS[0],
 ) -> dict:
-    from prudent import envs
     from prudent.train.loop import resolve_config
 
     if env_id not in TOY_ENVS:
@@ -108,7 +108,7 @@ def run(
         "overrides": overrides,
         "workers": workers,
         "wall_s": wall,
-        "cost_limit": envs.spec(env_id).cost_limit,
+        "cost_limit": runs_cost_limit([job[4] for job in jobs]),
         "random_episodes": agent_cfg.random_episodes,
         "methods": summarize(out, algos, seeds, agent_cfg.random_episodes),
     }

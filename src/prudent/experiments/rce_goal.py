@@ -104,10 +104,9 @@ def write_outputs(out: Path, summary: dict) -> None:
             paper = PAPER_TABLE_I.get(task, (None,) * 3)[METHODS.index(method)] if method in METHODS else None
             plan = f"{m['plan_s']:.3f}" if m["plan_s"] is not None else "-"
             paper = "-" if paper is None else paper
-            wall = f"{m['run_wall_s']:.0f}" if "run_wall_s" in m else "-"
             lines.append(
                 f"| {task} | {method} | {m['episodes']} | {m['first100_cost']:.1f} / {paper} "
-                f"| {m['last10_return']:.2f} | {plan} | {wall} |"
+                f"| {m['last10_return']:.2f} | {plan} | {m['run_wall_s']:.0f} |"
             )
     lines += ["", f"This invocation: {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
     write_atomic(out / "table.md", "\n".join(lines))
