@@ -31,6 +31,7 @@ from prudent.experiments.sweep import (
     add_sweep_arguments,
     check_choices,
     curve_stats,
+    job_dirs,
     mean_plan_seconds,
     plot_curves,
     run_jobs,
@@ -181,7 +182,7 @@ def run(
         "overrides": per_method,
         "workers": workers,
         "wall_s": wall,
-        "cost_limit": runs_cost_limit([job[4] for job in jobs]),  # the spec's, or env_kwargs' cost_limit
+        "cost_limit": runs_cost_limit(job_dirs(jobs)),  # the spec's, or env_kwargs' cost_limit
         "results": summarize(out, methods, seeds),
     }
     write_json(out / "summary.json", summary)

@@ -18,6 +18,7 @@ from prudent.experiments.sweep import (
     add_sweep_arguments,
     check_choices,
     curve_stats,
+    job_dirs,
     plot_curves,
     run_jobs,
     runs_cost_limit,
@@ -100,7 +101,7 @@ def run(
         "overrides": overrides,
         "workers": workers,
         "wall_s": wall,
-        "cost_limit": runs_cost_limit([job[4] for job in jobs]),
+        "cost_limit": runs_cost_limit(job_dirs(jobs)),
         "results": summarize(out, algos, seeds),
     }
     write_json(out / "summary.json", summary)

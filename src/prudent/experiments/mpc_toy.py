@@ -19,6 +19,7 @@ from prudent.experiments.sweep import (
     add_sweep_arguments,
     check_choices,
     curve_stats,
+    job_dirs,
     mean_plan_seconds,
     plot_curves,
     run_jobs,
@@ -108,7 +109,7 @@ def run(
         "overrides": overrides,
         "workers": workers,
         "wall_s": wall,
-        "cost_limit": runs_cost_limit([job[4] for job in jobs]),
+        "cost_limit": runs_cost_limit(job_dirs(jobs)),
         "random_episodes": agent_cfg.random_episodes,
         "methods": summarize(out, algos, seeds, agent_cfg.random_episodes),
     }

@@ -54,6 +54,11 @@ def finished_episodes(run_dir: Path) -> int:
     return int(summary["episodes"]) if summary.get("status") == "finished" else 0
 
 
+def job_dirs(jobs: Sequence[Job]) -> list[Path]:
+    """The run directory of each job."""
+    return [run_dir for _env, _algo, _seed, _episodes, run_dir, _overrides in jobs]
+
+
 def runs_cost_limit(run_dirs: Sequence[Path]) -> float:
     """The cost limit the runs in `run_dirs` were trained and scored under (their summary.json)."""
     limits = sorted({float(json.loads((d / "summary.json").read_text())["cost_limit"]) for d in run_dirs})
