@@ -183,10 +183,10 @@ def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False,
     run_dir = Path(run_dir)
     if not resume and (run_dir / CHECKPOINT).exists():
         raise ConfigError(f"{run_dir} already holds a run; resume it with --resume or choose another --out")
+    set_global_seed(cfg.seed)
+    env = envs.make(cfg.env, **cfg.env_kwargs)  # a bad env keyword stops here, before the run directory
     run_dir.mkdir(parents=True, exist_ok=True)
     write_yaml(run_dir / "config.yaml", {**to_dict(cfg), "agent": to_dict(agent_cfg)})
-    set_global_seed(cfg.seed)
-    env = envs.make(cfg.env, **cfg.env_kwargs)
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
     state = LoopState()
