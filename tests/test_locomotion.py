@@ -84,7 +84,9 @@ def test_cap_halfcheetah_experiment_end_to_end(tmp_path):
     cap, fixed = summary["results"]["cap"], summary["results"]["kappa-10"]
     assert cap["episodes"] == 2 and cap["plan_s"] > 0 and cap["violations"] in (0.0, 1.0, 2.0)
     assert fixed["curves"]["kappa"]["mean"] == [10.0, 10.0]  # a fixed kappa stays put
-    assert "| cap |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
+    table = (tmp_path / "table.md").read_text()
+    assert "| cap |" in table and (tmp_path / "curves.png").is_file()
+    assert "Overrides beyond the preset, every run: `agent.planner.samples=10 " in table  # the table says how it ran
     assert cap["run_wall_s"] > 0 and summary["cost_limit"] == 152.0
     cap_halfcheetah.run(tmp_path, ["cap"], 1, 3, "cpu", 1, tiny, progress=False)  # resumes for one episode
     mixed = cap_halfcheetah.run(tmp_path, ["cap", "kappa-10"], 1, 2, "cpu", 1, tiny, progress=False)

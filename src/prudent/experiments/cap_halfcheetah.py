@@ -105,6 +105,11 @@ def write_outputs(out: Path, summary: dict) -> None:
         "whose runs hold another number of episodes is labelled with it. Run wall time: mean over seeds, as the "
         "runs logged it (across resumes).",
         "",
+        *(
+            [f"Overrides beyond the preset, every run: `{' '.join(summary['user_overrides'])}`.", ""]
+            if summary.get("user_overrides")
+            else []
+        ),
         "| method | return | cost | violations | per seed | plan s / decision | run wall s |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
@@ -180,6 +185,7 @@ def run(
         "preset": preset,
         "device": device,
         "overrides": per_method,
+        "user_overrides": list(overrides),
         "workers": workers,
         "wall_s": wall,
         "cost_limit": runs_cost_limit(job_dirs(jobs)),  # the spec's, or env_kwargs' cost_limit
