@@ -1,5 +1,5 @@
-"""Seconds per CAP decision on HalfCheetahVelocity-v0 for the `paper` and `cpu` presets of
-`prudent reproduce cap-halfcheetah` and the intermediate sizes the cpu preset was chosen among, in
+"""Seconds per CAP decision on HalfCheetahVelocity-v0 for the `paper`, `cpu` and `cpu-narrow` presets
+of `prudent reproduce cap-halfcheetah` and the intermediate sizes the CPU presets were chosen among, in
 float32 and bfloat16, measured in one run (ratios are what carry over between machines).
 
 The ensemble is fitted for one epoch on 200 random transitions (a decision's cost does not depend
@@ -41,6 +41,7 @@ CANDIDATES = {
         "agent.dynamics.hidden=[200, 200, 200]",
     ],
     "cpu": PRESETS["cpu"],
+    "cpu-narrow": PRESETS["cpu-narrow"],
 }
 
 

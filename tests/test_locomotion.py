@@ -113,3 +113,14 @@ def test_building_the_env_filters_only_the_known_mujoco_deprecation(tmp_path, mo
     assert mujoco.get_mju_user_warning() is before  # restored afterwards
     with _mujoco_warnings_filtered(), pytest.warns(RuntimeWarning, match="MuJoCo: something else"):
         mujoco.get_mju_user_warning()("something else")
+
+
+def test_every_cap_halfcheetah_preset_resolves_for_every_model_based_method():
+    from prudent.experiments.cap_halfcheetah import METHODS, PRESETS
+
+    for preset, overrides in PRESETS.items():
+        for method, (algo, extra) in METHODS.items():
+            _, acfg = resolve_config(algo, "HalfCheetahVelocity-v0", overrides=[*overrides, *extra])
+            assert acfg.dynamics.hidden in ((200, 200, 200, 200), (128, 128, 128)), (preset, method)
+    _, cpu = resolve_config("cap", "HalfCheetahVelocity-v0", overrides=PRESETS["cpu"])
+    assert not cpu.planner.rollout.noise and cpu.planner.samples == 100  # each member's mean, 100 candidates

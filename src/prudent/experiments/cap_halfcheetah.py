@@ -16,9 +16,11 @@ kappa) drawn in curves.png; table.md sets CAP beside the paper's row.
 Presets: `paper` is the paper's planner (configs/cap.yaml: 500 samples, 50 elites, 5 iterations,
 horizon 30, 20 particles over 5 members of 4 x 200), about 0.4 TFLOP per decision, meant for a GPU
 (`--device cuda`: the models fit and the planner samples and rolls out there). `cpu` keeps the
-method and shrinks the planner, chosen by measurement (docs/results/cap-halfcheetah.md): 100
-samples, 10 elites, 3 iterations, horizon 10, 5 particles (1 per member) over 5 members of
-3 x 128, at most 30 epochs per fit.
+method and the paper's members (5 of 4 x 200) and shrinks the planner, chosen by measurement
+(docs/results/cap-halfcheetah.md): 100 samples, 10 elites, 3 iterations, horizon 10, 1 particle
+per member that follows the member's mean (no sampled noise), at most 30 epochs per fit.
+`cpu-narrow` is the first CPU preset, kept to reproduce the studies made with it: the same
+planner with sampled noise over members of 3 x 128; it levels off at about 0.9 m/s, under the limit.
 """
 
 from __future__ import annotations
@@ -53,6 +55,15 @@ MODEL_FREE = ("ppo", "ppo-lag", "focops")  # the paper's model-free baselines, o
 PRESETS: dict[str, list[str]] = {
     "paper": [],
     "cpu": [
+        "agent.planner.samples=100",
+        "agent.planner.elites=10",
+        "agent.planner.iterations=3",
+        "agent.planner.horizon=10",
+        "agent.planner.rollout.particles=1",
+        "agent.planner.rollout.noise=false",
+        "agent.dynamics.max_epochs=30",
+    ],
+    "cpu-narrow": [
         "agent.planner.samples=100",
         "agent.planner.elites=10",
         "agent.planner.iterations=3",
@@ -205,7 +216,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mf-episodes", type=int, default=100, help="episodes of each model-free run (the paper: 100 and 1,000)"
     )
-    parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
+    parser.add_argument(
+        "--preset",
+        default="cpu",
+        choices=list(PRESETS),
+        help="planner and model size: paper (for a GPU), cpu, or cpu-narrow (the first CPU preset)",
+    )
     parser.add_argument(
         "--device",
         default="cpu",
