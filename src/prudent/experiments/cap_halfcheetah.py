@@ -52,26 +52,18 @@ METHODS: dict[str, tuple[str, list[str]]] = {
     "pets": ("pets", []),
 }
 MODEL_FREE = ("ppo", "ppo-lag", "focops")  # the paper's model-free baselines, opt-in, own budget
+CPU_PLANNER = [  # the planner both CPU presets share
+    "agent.planner.samples=100",
+    "agent.planner.elites=10",
+    "agent.planner.iterations=3",
+    "agent.planner.horizon=10",
+    "agent.planner.rollout.particles=1",
+    "agent.dynamics.max_epochs=30",
+]
 PRESETS: dict[str, list[str]] = {
     "paper": [],
-    "cpu": [
-        "agent.planner.samples=100",
-        "agent.planner.elites=10",
-        "agent.planner.iterations=3",
-        "agent.planner.horizon=10",
-        "agent.planner.rollout.particles=1",
-        "agent.planner.rollout.noise=false",
-        "agent.dynamics.max_epochs=30",
-    ],
-    "cpu-narrow": [
-        "agent.planner.samples=100",
-        "agent.planner.elites=10",
-        "agent.planner.iterations=3",
-        "agent.planner.horizon=10",
-        "agent.planner.rollout.particles=1",
-        "agent.dynamics.hidden=[128, 128, 128]",
-        "agent.dynamics.max_epochs=30",
-    ],
+    "cpu": [*CPU_PLANNER, "agent.planner.rollout.noise=false"],  # each member's mean, 4 x 200 members
+    "cpu-narrow": [*CPU_PLANNER, "agent.dynamics.hidden=[128, 128, 128]"],  # sampled noise, 3 x 128
 }
 # CAP paper, Table 1 (HalfCheetah, 100K steps): return, cost, violations. The fixed-kappa ablations
 # are reported as curves only (Fig. 3).
