@@ -152,7 +152,9 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
     )
     m = summary["results"]["PointGoal1-v0"]["rce"]
     assert m["episodes"] == 2 and m["first100_cost"] >= 0 and m["plan_s"] > 0
-    assert "| PointGoal1-v0 | rce |" in (tmp_path / "table.md").read_text()
+    table = (tmp_path / "table.md").read_text()
+    assert "| PointGoal1-v0 | rce |" in table
+    assert f"Overrides beyond the preset, every run: `{' '.join(tiny)}`." in table
     assert (tmp_path / "curves-PointGoal1-v0.png").is_file()
     pretrain = json.loads((tmp_path / "runs" / "PointGoal1-v0" / "rce-s0" / "pretrain.json").read_text())
     assert pretrain["pretrain/env_steps"] == 200 and pretrain["pretrain/transitions"] <= 200

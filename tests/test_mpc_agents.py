@@ -123,4 +123,6 @@ def test_mpc_toy_experiment_end_to_end(tmp_path):
     tiny = ["agent.planner.samples=20", "agent.planner.horizon=3", "agent.dynamics.max_epochs=2"]
     summary = mpc_toy.run(tmp_path, ["pets", "rce"], 1, 4, 1, tiny, progress=False)
     assert summary["methods"]["rce"]["episodes"] == 4 and summary["methods"]["rce"]["plan_s"] > 0
-    assert "| rce |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
+    table = (tmp_path / "table.md").read_text()
+    assert "| rce |" in table and (tmp_path / "curves.png").is_file()
+    assert f"Overrides beyond configs/, every run: `{' '.join(tiny)}`." in table  # says how it ran

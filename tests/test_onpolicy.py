@@ -245,7 +245,9 @@ def test_model_free_experiment_end_to_end(tmp_path):
     small = ["agent.steps_per_update=200", "agent.value_minibatch=100", "agent.value_epochs=1", "agent.cg_iterations=3"]
     summary = model_free.run(tmp_path, "ToyPointHazard-v0", ["trpo-lag", "cpo"], 1, 4, 1, small, progress=False)
     assert summary["results"]["cpo"]["episodes"] == 4 and summary["results"]["trpo-lag"]["env_steps"] == 400
-    assert "| cpo |" in (tmp_path / "table.md").read_text() and (tmp_path / "curves.png").is_file()
+    table = (tmp_path / "table.md").read_text()
+    assert "| cpo |" in table and (tmp_path / "curves.png").is_file()
+    assert f"Overrides beyond configs/, every run: `{' '.join(small)}`." in table
     with pytest.raises(ValueError, match="valid choices"):
         model_free.run(tmp_path, "ToyPointHazard-v0", ["rce"], 1, 1, 1, [], progress=False)
 

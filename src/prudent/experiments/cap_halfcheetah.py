@@ -35,6 +35,7 @@ from prudent.experiments.sweep import (
     curve_stats,
     job_dirs,
     mean_plan_seconds,
+    overrides_note,
     plot_curves,
     run_jobs,
     runs_cost_limit,
@@ -108,11 +109,7 @@ def write_outputs(out: Path, summary: dict) -> None:
         "whose runs hold another number of episodes is labelled with it. Run wall time: mean over seeds, as the "
         "runs logged it (across resumes).",
         "",
-        *(
-            [f"Overrides beyond the preset, every run: `{' '.join(summary['user_overrides'])}`.", ""]
-            if summary.get("user_overrides")
-            else []
-        ),
+        *overrides_note(summary.get("user_overrides", []), "the preset"),
         "| method | return | cost | violations | per seed | plan s / decision | run wall s |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]

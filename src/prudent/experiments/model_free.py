@@ -19,6 +19,7 @@ from prudent.experiments.sweep import (
     check_choices,
     curve_stats,
     job_dirs,
+    overrides_note,
     plot_curves,
     run_jobs,
     runs_cost_limit,
@@ -57,6 +58,7 @@ def write_outputs(out: Path, summary: dict) -> None:
         f"Mean over seeds of the last {LAST} episodes; the cost limit is {summary['cost_limit']:g}; violations: "
         "episodes over it, cumulative, mean over seeds; run wall time: mean over seeds, as the runs logged it.",
         "",
+        *overrides_note(summary.get("user_overrides", []), "configs/"),
         "| algo | env steps | return | cost | cost per seed | violations | run wall s |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
@@ -86,6 +88,7 @@ def run(
 
     envs.spec(env_id)
     check_choices("algorithm(s)", algos, list(ONPOLICY_ALGORITHMS))
+    user_overrides = list(overrides)
     overrides = sweep_overrides(workers, ["checkpoint_every=50", *overrides])
     for algo in algos:  # fails early on a bad override
         resolve_config(algo, env_id, overrides=overrides)
@@ -99,6 +102,7 @@ def run(
         "seeds": seeds,
         "episodes": episodes,
         "overrides": overrides,
+        "user_overrides": user_overrides,
         "workers": workers,
         "wall_s": wall,
         "cost_limit": runs_cost_limit(job_dirs(jobs)),

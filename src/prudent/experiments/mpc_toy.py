@@ -21,6 +21,7 @@ from prudent.experiments.sweep import (
     curve_stats,
     job_dirs,
     mean_plan_seconds,
+    overrides_note,
     plot_curves,
     run_jobs,
     runs_cost_limit,
@@ -65,6 +66,7 @@ def write_outputs(out: Path, summary: dict) -> None:
         f"{summary['random_episodes']} episodes act at random in every run, identically across algorithms for a seed; "
         "'planned' counts the violations after them).",
         "",
+        *overrides_note(summary.get("user_overrides", []), "configs/"),
         "| algo | final return | final cost | violations (mean) | planned violations (mean) | per seed "
         "| plan s / decision |",
         "| --- | --- | --- | --- | --- | --- | --- |",
@@ -96,6 +98,7 @@ def run(
     if env_id not in TOY_ENVS:
         raise ValueError(f"unknown toy env '{env_id}'; valid choices: {', '.join(TOY_ENVS)}")
     check_choices("MPC algorithm(s)", algos, list(MPC_ALGORITHMS))
+    user_overrides = list(overrides)
     overrides = sweep_overrides(workers, overrides)
     _, agent_cfg = resolve_config(algos[0], env_id, overrides=overrides)  # fails early on a bad override
     jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
@@ -107,6 +110,7 @@ def run(
         "seeds": seeds,
         "episodes": episodes,
         "overrides": overrides,
+        "user_overrides": user_overrides,
         "workers": workers,
         "wall_s": wall,
         "cost_limit": runs_cost_limit(job_dirs(jobs)),

@@ -30,6 +30,7 @@ from prudent.experiments.sweep import (
     check_choices,
     curve_stats,
     mean_plan_seconds,
+    overrides_note,
     plot_curves,
     run_jobs,
     stacked_runs,
@@ -95,6 +96,7 @@ def write_outputs(out: Path, summary: dict) -> None:
         "figure after the slash. Return: mean of the last 10 episodes. Run wall time: mean over seeds, as "
         "the runs logged it (across resumes).",
         "",
+        *overrides_note(summary.get("user_overrides", []), "the preset"),
         "| task | method | episodes run | cost, first 100 episodes (ours / paper) | last-10 return "
         "| plan s / decision | run wall s |",
         "| --- | --- | --- | --- | --- | --- | --- |",
@@ -164,6 +166,7 @@ def run(
         "model_free_episodes": mf_episodes,
         "preset": preset,
         "overrides": per_method,
+        "user_overrides": list(overrides),
         "workers": workers,
         "wall_s": wall,
         "results": summarize(out, tasks, methods, seeds),

@@ -31,6 +31,14 @@ def sweep_overrides(workers: int, extra: Sequence[str]) -> list[str]:
     return [f"agent.threads={1 if workers > 1 else 2}", "tensorboard=false", *extra]
 
 
+def overrides_note(user_overrides: Sequence[str], beyond: str) -> list[str]:
+    """Table lines naming the `--set` overrides every run got beyond `beyond` (e.g. "the preset");
+    none when there were none, so a table says exactly how its runs differ from the defaults."""
+    if not user_overrides:
+        return []
+    return [f"Overrides beyond {beyond}, every run: `{' '.join(user_overrides)}`.", ""]
+
+
 def train_job(job: Job) -> Path:
     """Run (or resume) one job; returns its run directory. A run that already finished at least
     `episodes` episodes is left as it is (its config, checkpoint and summary untouched)."""
