@@ -89,6 +89,18 @@ def test_bfloat16_predictions_agree_with_float32(gaussian_model):
     assert float((m16 - m32).abs().max()) < 0.03  # bfloat16 keeps 8 bits of mantissa
 
 
+def test_bfloat16_fit_learns_the_function_on_float32_weights(gaussian_model):
+    m = fitted("gaussian", fit_dtype="bfloat16")
+    assert all(p.dtype == torch.float32 for p in m.parameters())
+    w32, w16 = gaussian_model.net.layers[0].weight, m.net.layers[0].weight
+    assert not torch.equal(w32, w16)  # the gradient steps did run in bfloat16
+    grid = torch.linspace(-0.9, 0.9, 50).view(-1, 1)
+    w = m.planning_weights()
+    E = w[0][0].shape[0]
+    mean, _std = m.predict(grid.expand(E, -1, -1), torch.zeros(E, 50, 1), w)
+    assert float((mean.mean(0) - torch.sin(3 * grid)).abs().max()) < 0.1
+
+
 def test_nan_training_data_is_refused():
     m = EnsembleDynamics(1, 1, DynamicsConfig(members=2, elites=2, hidden=(8,)))
     obs, act, nxt = sine_data(50)

@@ -11,9 +11,11 @@ Heads (`DynamicsConfig.head`):
 
 Training: inputs and targets are normalised (the statistics are buffers, saved with the model);
 each member sees its own bootstrap or random subset of the training rows, shuffled independently;
-a holdout split scores every member after each epoch; training stops when no member improved its
-holdout loss by `improvement` for `patience` epochs, and every member keeps its best weights; the
-`elites` members of lowest holdout loss are used for prediction.
+a holdout split scores every member after each epoch, in float32; training stops when no member
+improved its holdout loss by `improvement` for `patience` epochs, and every member keeps its best
+weights; the `elites` members of lowest holdout loss are used for prediction. With
+`fit_dtype=bfloat16` the gradient steps run their matmuls in bfloat16 under autocast, on float32
+weights, Adam state and loss.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from prudent.config import param
 from prudent.errors import ConfigError
 from prudent.models.ensemble import EnsembleMLP
 from prudent.models.normalizer import Normalizer
+from prudent.planning.precision import resolve_dtype
 
 
 @dataclass
@@ -54,6 +57,11 @@ class DynamicsConfig:
     improvement: float = param(0.01, "relative holdout improvement that counts")
     min_logvar: float = param(-10.0, "initial soft lower bound of the log-variance (normalised units)")
     max_logvar: float = param(0.5, "initial soft upper bound of the log-variance")
+    fit_dtype: Literal["float32", "bfloat16", "auto"] = param(
+        "float32",
+        "matmul precision of the fit's forward and backward passes (weights, optimiser and loss stay "
+        "float32); auto: bfloat16 where it measures faster, as the planner's dtype",
+    )
 
     def __post_init__(self) -> None:
         if not 1 <= self.elites <= self.members:
@@ -175,6 +183,7 @@ class EnsembleDynamics(nn.Module):
         rows = train[self._member_rows(len(train))]  # (E, R)
         opt = torch.optim.Adam(self.net.parameters() if not self.probabilistic else self.parameters(), lr=self.cfg.lr)
         E, B = self.cfg.members, self.cfg.batch_size
+        low = resolve_dtype(self.cfg.fit_dtype, device) == torch.bfloat16
         best = torch.full((E,), float("inf"), device=device)
         best_state = copy.deepcopy(self.net.state_dict())
         stale, epoch, train_loss = 0, 0, float("nan")
@@ -183,7 +192,9 @@ class EnsembleDynamics(nn.Module):
             total = 0.0
             for start in range(0, order.shape[1], B):
                 idx = order[:, start : start + B]
-                mean, logvar = self._heads(self.net(x[idx]))
+                with torch.autocast(device.type, dtype=torch.bfloat16, enabled=low):
+                    raw = self.net(x[idx])  # float32 out
+                mean, logvar = self._heads(raw)
                 loss = self._loss(mean, logvar, y[idx]).sum() + self.cfg.weight_decay * self.net.weight_norms().sum()
                 opt.zero_grad()
                 loss.backward()

@@ -34,5 +34,5 @@ def resolve_dtype(name: str, device: torch.device | str = "cpu", min_speedup: fl
             return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float32
         return torch.bfloat16 if bfloat16_speedup() >= min_speedup else torch.float32
     if name not in DTYPES:
-        raise ValueError(f"unknown planner dtype '{name}'; valid choices: auto, {', '.join(DTYPES)}")
+        raise ValueError(f"unknown dtype '{name}'; valid choices: auto, {', '.join(DTYPES)}")
     return DTYPES[name]
