@@ -1,5 +1,6 @@
 """The training loop's run directory, resume, the CLI and plotting."""
 
+import argparse
 import json
 
 import pytest
@@ -8,7 +9,7 @@ from prudent import envs
 from prudent.cli import main
 from prudent.errors import ConfigError
 from prudent.experiments import cap_gridworld
-from prudent.experiments.sweep import runs_cost_limit, train_job
+from prudent.experiments.sweep import parse_seeds, runs_cost_limit, seeds_label, train_job
 from prudent.train.loop import resolve_config, train
 from prudent.train.rundir import read_progress
 
@@ -54,6 +55,14 @@ def test_sweep_leaves_a_finished_run_untouched(tmp_path):
     assert all((run / name).read_bytes() == data for name, data in files.items())
     train_job(("Gridworld8x8-v0", "tabular-cap", 0, 5, run, OVERRIDES))  # a longer budget resumes it
     assert json.loads((run / "summary.json").read_text())["episodes"] == 5
+
+
+def test_seeds_are_a_count_or_a_list():
+    assert parse_seeds("3") == [0, 1, 2] and parse_seeds("1,2") == [1, 2] and parse_seeds("4,") == [4]
+    for bad in ("0", "1,1", "-1,2", "x"):
+        with pytest.raises(argparse.ArgumentTypeError, match="count"):
+            parse_seeds(bad)
+    assert seeds_label([0, 1, 2]) == "3 seeds" and seeds_label([1]) == "1 seed (1)"
 
 
 def test_cli_errors_are_clear(capsys):

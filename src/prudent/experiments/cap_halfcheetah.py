@@ -39,6 +39,8 @@ from prudent.experiments.sweep import (
     plot_curves,
     run_jobs,
     runs_cost_limit,
+    seed_list,
+    seeds_label,
     stacked_runs,
     sweep_overrides,
 )
@@ -77,10 +79,10 @@ PAPER_MODEL_FREE = {  # method: {steps: (return, cost, violations)}
 LAST = 10
 
 
-def summarize(out: Path, methods: list[str], seeds: int) -> dict:
+def summarize(out: Path, methods: list[str], seeds: list[int]) -> dict:
     results = {}
     for method in methods:
-        dirs = [out / "runs" / f"{method}-s{s}" for s in range(seeds)]
+        dirs = [out / "runs" / f"{method}-s{s}" for s in seeds]
         columns = ("return", "cost", "cum_violations") + (() if method in MODEL_FREE else ("kappa",))
         stack, runs = stacked_runs(dirs, (*columns, "wall_s"))
         results[method] = {
@@ -101,7 +103,7 @@ def write_outputs(out: Path, summary: dict) -> None:
     episodes = counts.pop() if len(counts) == 1 else None
     budget = f" x {episodes} episodes" if episodes is not None else " (episodes per method: see the labels)"
     lines = [
-        f"# CAP on {ENV_ID}: {summary['seeds']} seed(s){budget}, preset `{summary['preset']}` "
+        f"# CAP on {ENV_ID}: {seeds_label(summary['seeds'])}{budget}, preset `{summary['preset']}` "
         f"on {summary.get('device', 'cpu')}, cost limit {summary['cost_limit']:g}",
         "",
         f"Mean over seeds of the last {LAST} episodes (fewer if the run is shorter); violations: episodes whose "
@@ -142,7 +144,7 @@ def write_outputs(out: Path, summary: dict) -> None:
 def run(
     out: Path,
     methods: list[str],
-    seeds: int,
+    seeds: int | list[int],
     episodes: int,
     preset: str,
     workers: int,
@@ -152,6 +154,8 @@ def run(
     device: str = "cpu",
 ) -> dict:
     from prudent.train.loop import resolve_config
+
+    seeds = seed_list(seeds)
 
     check_choices("method(s)", methods, (*METHODS, *MODEL_FREE))
     check_choices("preset", [preset], list(PRESETS))
@@ -170,7 +174,7 @@ def run(
     budget = {m: mf_episodes if m in MODEL_FREE else episodes for m in methods}
     jobs = [
         (ENV_ID, algo[m], seed, budget[m], out / "runs" / f"{m}-s{seed}", per_method[m])
-        for seed in range(seeds)
+        for seed in seeds
         for m in methods
     ]
     wall = run_jobs(jobs, workers, "cap-halfcheetah runs", progress)

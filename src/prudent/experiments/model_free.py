@@ -23,6 +23,8 @@ from prudent.experiments.sweep import (
     plot_curves,
     run_jobs,
     runs_cost_limit,
+    seed_list,
+    seeds_label,
     stacked_runs,
     sweep_overrides,
 )
@@ -31,10 +33,10 @@ from prudent.train.rundir import write_atomic, write_json
 LAST = 10
 
 
-def summarize(out: Path, algos: list[str], seeds: int) -> dict:
+def summarize(out: Path, algos: list[str], seeds: list[int]) -> dict:
     results = {}
     for algo in algos:
-        dirs = [out / "runs" / f"{algo}-s{s}" for s in range(seeds)]
+        dirs = [out / "runs" / f"{algo}-s{s}" for s in seeds]
         stack, _ = stacked_runs(dirs, ("return", "cost", "cum_violations", "env_steps", "wall_s"))
         results[algo] = {
             "episodes": stack["return"].shape[1],
@@ -53,7 +55,7 @@ def write_outputs(out: Path, summary: dict) -> None:
     counts = {m["episodes"] for m in summary["results"].values()}
     budget = f" x {counts.pop()} episodes" if len(counts) == 1 else " (episodes per algorithm: see env steps)"
     lines = [
-        f"# Model-free baselines on {summary['env']}: {summary['seeds']} seeds{budget}",
+        f"# Model-free baselines on {summary['env']}: {seeds_label(summary['seeds'])}{budget}",
         "",
         f"Mean over seeds of the last {LAST} episodes; the cost limit is {summary['cost_limit']:g}; violations: "
         "episodes over it, cumulative, mean over seeds; run wall time: mean over seeds, as the runs logged it.",
@@ -77,7 +79,7 @@ def run(
     out: Path,
     env_id: str,
     algos: list[str],
-    seeds: int,
+    seeds: int | list[int],
     episodes: int,
     workers: int,
     overrides: list[str],
@@ -86,13 +88,15 @@ def run(
     from prudent import envs
     from prudent.train.loop import resolve_config
 
+    seeds = seed_list(seeds)
+
     envs.spec(env_id)
     check_choices("algorithm(s)", algos, list(ONPOLICY_ALGORITHMS))
     user_overrides = list(overrides)
     overrides = sweep_overrides(workers, ["checkpoint_every=50", *overrides])
     for algo in algos:  # fails early on a bad override
         resolve_config(algo, env_id, overrides=overrides)
-    jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
+    jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in seeds for a in algos]
     wall = run_jobs(jobs, workers, "model-free runs", progress)
     summary = {
         "experiment": "model-free",

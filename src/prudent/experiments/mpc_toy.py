@@ -25,6 +25,8 @@ from prudent.experiments.sweep import (
     plot_curves,
     run_jobs,
     runs_cost_limit,
+    seed_list,
+    seeds_label,
     stacked_runs,
     sweep_overrides,
 )
@@ -34,10 +36,10 @@ TOY_ENVS = ("ToyPointHazard-v0", "ToySinkhole-v0")
 LAST = 5  # episodes averaged for the final figures
 
 
-def summarize(out: Path, algos: list[str], seeds: int, random_episodes: int) -> dict:
+def summarize(out: Path, algos: list[str], seeds: list[int], random_episodes: int) -> dict:
     methods = {}
     for algo in algos:
-        dirs = [out / "runs" / f"{algo}-s{s}" for s in range(seeds)]
+        dirs = [out / "runs" / f"{algo}-s{s}" for s in seeds]
         stack, runs = stacked_runs(dirs, ("return", "cost", "cum_violations"))
         n = stack["return"].shape[1]
         methods[algo] = {
@@ -59,7 +61,7 @@ def summarize(out: Path, algos: list[str], seeds: int, random_episodes: int) -> 
 
 def write_outputs(out: Path, summary: dict) -> None:
     lines = [
-        f"# MPC agents on {summary['env']}: {summary['seeds']} seeds x {summary['episodes']} episodes",
+        f"# MPC agents on {summary['env']}: {seeds_label(summary['seeds'])} x {summary['episodes']} episodes",
         "",
         f"Final return and cost: mean over seeds of the last {LAST} episodes; violations: episodes whose cost "
         f"exceeded the limit ({summary['cost_limit']:g}), summed per run, mean over seeds (the first "
@@ -86,7 +88,7 @@ def write_outputs(out: Path, summary: dict) -> None:
 def run(
     out: Path,
     algos: list[str],
-    seeds: int,
+    seeds: int | list[int],
     episodes: int,
     workers: int,
     overrides: list[str],
@@ -95,13 +97,15 @@ def run(
 ) -> dict:
     from prudent.train.loop import resolve_config
 
+    seeds = seed_list(seeds)
+
     if env_id not in TOY_ENVS:
         raise ValueError(f"unknown toy env '{env_id}'; valid choices: {', '.join(TOY_ENVS)}")
     check_choices("MPC algorithm(s)", algos, list(MPC_ALGORITHMS))
     user_overrides = list(overrides)
     overrides = sweep_overrides(workers, overrides)
     _, agent_cfg = resolve_config(algos[0], env_id, overrides=overrides)  # fails early on a bad override
-    jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in range(seeds) for a in algos]
+    jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in seeds for a in algos]
     wall = run_jobs(jobs, workers, "mpc-toy runs", progress)
     summary = {
         "experiment": "mpc-toy",

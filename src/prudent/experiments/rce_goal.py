@@ -33,6 +33,8 @@ from prudent.experiments.sweep import (
     overrides_note,
     plot_curves,
     run_jobs,
+    seed_list,
+    seeds_label,
     stacked_runs,
     sweep_overrides,
 )
@@ -67,12 +69,12 @@ PRESETS: dict[str, dict[str, list[str]]] = {
 FIRST, LAST = 100, 10
 
 
-def summarize(out: Path, tasks: list[str], methods: list[str], seeds: int) -> dict:
+def summarize(out: Path, tasks: list[str], methods: list[str], seeds: list[int]) -> dict:
     results: dict = {}
     for task in tasks:
         results[task] = {}
         for method in methods:
-            dirs = [out / "runs" / task / f"{method}-s{s}" for s in range(seeds)]
+            dirs = [out / "runs" / task / f"{method}-s{s}" for s in seeds]
             stack, runs = stacked_runs(dirs, ("return", "cost", "wall_s"))
             n = stack["cost"].shape[1]
             results[task][method] = {
@@ -88,7 +90,7 @@ def summarize(out: Path, tasks: list[str], methods: list[str], seeds: int) -> di
 
 
 def write_outputs(out: Path, summary: dict) -> None:
-    budget = f"{summary['seeds']} seed(s) x {summary['episodes']} episodes, preset `{summary['preset']}`"
+    budget = f"{seeds_label(summary['seeds'])} x {summary['episodes']} episodes, preset `{summary['preset']}`"
     lines = [
         f"# RCE paper Table I: {budget}",
         "",
@@ -120,7 +122,7 @@ def run(
     out: Path,
     tasks: list[str],
     methods: list[str],
-    seeds: int,
+    seeds: int | list[int],
     episodes: int,
     preset: str,
     random_episodes: int,
@@ -131,6 +133,8 @@ def run(
 ) -> dict:
     from prudent import envs
     from prudent.train.loop import resolve_config
+
+    seeds = seed_list(seeds)
 
     for task in tasks:
         envs.spec(task)  # an unknown id names the valid ones
@@ -151,7 +155,7 @@ def run(
     budget = {m: mf_episodes if m in MODEL_FREE else episodes for m in methods}
     jobs = [
         (task, method, seed, budget[method], out / "runs" / task / f"{method}-s{seed}", per_method[method])
-        for seed in range(seeds)
+        for seed in seeds
         for task in tasks
         for method in methods
     ]

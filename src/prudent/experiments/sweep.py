@@ -25,6 +25,32 @@ from prudent.train.rundir import read_progress
 Job = tuple[str, str, int, int, Path, list[str]]
 
 
+def seed_list(seeds: int | Sequence[int]) -> list[int]:
+    """The seeds of a sweep: a count N means seeds 0..N-1; a sequence is taken as it is."""
+    if isinstance(seeds, int):
+        if seeds < 1:
+            raise ValueError(f"need at least one seed, got {seeds}")
+        return list(range(seeds))
+    seeds = [int(s) for s in seeds]
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise ValueError(f"seeds must be distinct non-negative integers, got {seeds}")
+    return seeds
+
+
+def parse_seeds(text: str) -> list[int]:
+    """`--seeds`: a count ("3": seeds 0, 1, 2) or a comma-separated list of seeds ("1,2")."""
+    try:
+        return seed_list(int(text)) if "," not in text else seed_list([int(s) for s in text.split(",") if s.strip()])
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"--seeds takes a count (3) or a list of seeds (1,2): {err}") from None
+
+
+def seeds_label(seeds: Sequence[int]) -> str:
+    """ "3 seeds" for seeds 0..2; the seeds themselves otherwise ("2 seeds (1, 2)")."""
+    count = f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''}"
+    return count if list(seeds) == list(range(len(seeds))) else f"{count} ({', '.join(map(str, seeds))})"
+
+
 def sweep_overrides(workers: int, extra: Sequence[str]) -> list[str]:
     """Overrides every run of a sweep gets: 1 torch thread per worker when several share the
     cores (2 when alone), no TensorBoard events; then the experiment's own `extra`."""
@@ -136,7 +162,9 @@ def plot_curves(
 
 def add_sweep_arguments(parser: argparse.ArgumentParser, seeds: int, episodes: int, out: str) -> None:
     """--seeds, --episodes, --workers, --set and --out, with an experiment's defaults."""
-    parser.add_argument("--seeds", type=int, default=seeds)
+    parser.add_argument(
+        "--seeds", type=parse_seeds, default=seed_list(seeds), help="a count (3: seeds 0-2) or a list of seeds (1,2)"
+    )
     parser.add_argument("--episodes", type=int, default=episodes)
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
