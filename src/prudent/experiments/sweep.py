@@ -163,7 +163,10 @@ def plot_curves(
 def add_sweep_arguments(parser: argparse.ArgumentParser, seeds: int, episodes: int, out: str) -> None:
     """--seeds, --episodes, --workers, --set and --out, with an experiment's defaults."""
     parser.add_argument(
-        "--seeds", type=parse_seeds, default=seed_list(seeds), help="a count (3: seeds 0-2) or a list of seeds (1,2)"
+        "--seeds",
+        type=parse_seeds,
+        default=seed_list(seeds),
+        help="a count (3: seeds 0-2) or a list of seeds (1,2; seed 1 alone: 1,)",
     )
     parser.add_argument("--episodes", type=int, default=episodes)
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
