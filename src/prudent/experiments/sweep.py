@@ -46,7 +46,7 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def seeds_label(seeds: Sequence[int]) -> str:
-    """ "3 seeds" for seeds 0..2; the seeds themselves otherwise ("2 seeds (1, 2)")."""
+    """A table's name for the seeds: "3 seeds" for seeds 0..2, else with the seeds ("2 seeds (1, 2)")."""
     count = f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''}"
     return count if list(seeds) == list(range(len(seeds))) else f"{count} ({', '.join(map(str, seeds))})"
 
