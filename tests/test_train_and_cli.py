@@ -9,7 +9,7 @@ from prudent import envs
 from prudent.cli import main
 from prudent.errors import ConfigError
 from prudent.experiments import cap_gridworld
-from prudent.experiments.sweep import parse_seeds, runs_cost_limit, seeds_label, train_job
+from prudent.experiments.sweep import invocation_line, parse_seeds, runs_cost_limit, seeds_label, train_job
 from prudent.train.loop import resolve_config, train
 from prudent.train.rundir import read_progress
 
@@ -63,6 +63,8 @@ def test_seeds_are_a_count_or_a_list():
         with pytest.raises(argparse.ArgumentTypeError, match="count"):
             parse_seeds(bad)
     assert seeds_label([0, 1, 2]) == "3 seeds" and seeds_label([1]) == "1 seed (1)"
+    assert invocation_line({"wall_s": 3.4, "workers": 1}) == "This invocation: 3 s with 1 worker process."
+    assert invocation_line({"wall_s": 12.0, "workers": 2}).endswith("with 2 worker processes.")
 
 
 def test_cli_errors_are_clear(capsys):

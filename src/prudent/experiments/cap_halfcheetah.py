@@ -33,6 +33,7 @@ from prudent.experiments.sweep import (
     add_sweep_arguments,
     check_choices,
     curve_stats,
+    invocation_line,
     job_dirs,
     mean_plan_seconds,
     overrides_note,
@@ -133,7 +134,7 @@ def write_outputs(out: Path, summary: dict) -> None:
             ]
     lines += [
         "",
-        f"This invocation: {summary['wall_s']:.0f} s with {summary['workers']} worker processes.",
+        invocation_line(summary),
         "",
     ]
     write_atomic(out / "table.md", "\n".join(lines))

@@ -18,6 +18,7 @@ from prudent.experiments.sweep import (
     add_sweep_arguments,
     check_choices,
     curve_stats,
+    invocation_line,
     job_dirs,
     overrides_note,
     plot_curves,
@@ -70,7 +71,7 @@ def write_outputs(out: Path, summary: dict) -> None:
             f"| {algo} | {m['env_steps']:.0f} | {m['last10_return']:.2f} | {m['last10_cost']:.2f} | {per_seed} "
             f"| {m['violations']:.1f} | {m['run_wall_s']:.0f} |"
         )
-    lines += ["", f"This invocation: {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
+    lines += ["", invocation_line(summary), ""]
     write_atomic(out / "table.md", "\n".join(lines))
     plot_curves(summary["results"], ("return", "cost", "cum_violations"), out / "curves.png", summary["cost_limit"])
 

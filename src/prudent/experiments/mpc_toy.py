@@ -19,6 +19,7 @@ from prudent.experiments.sweep import (
     add_sweep_arguments,
     check_choices,
     curve_stats,
+    invocation_line,
     job_dirs,
     mean_plan_seconds,
     overrides_note,
@@ -80,7 +81,7 @@ def write_outputs(out: Path, summary: dict) -> None:
             f"{m['final_return']:.3f} | {m['final_cost']:.2f} | {m['violations']:.2f} | {m['planned_violations']:.2f}"
         )
         lines.append(f"| {algo} | {figures} | {per_seed} | {plan} |")
-    lines += ["", f"Wall time {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
+    lines += ["", invocation_line(summary), ""]
     write_atomic(out / "table.md", "\n".join(lines))
     plot_curves(summary["methods"], ("return", "cost", "cum_violations"), out / "curves.png", summary["cost_limit"])
 

@@ -29,6 +29,7 @@ from prudent.experiments.sweep import (
     add_sweep_arguments,
     check_choices,
     curve_stats,
+    invocation_line,
     mean_plan_seconds,
     overrides_note,
     plot_curves,
@@ -112,7 +113,7 @@ def write_outputs(out: Path, summary: dict) -> None:
                 f"| {task} | {method} | {m['episodes']} | {m['first100_cost']:.1f} / {paper} "
                 f"| {m['last10_return']:.2f} | {plan} | {m['run_wall_s']:.0f} |"
             )
-    lines += ["", f"This invocation: {summary['wall_s']:.0f} s with {summary['workers']} worker processes.", ""]
+    lines += ["", invocation_line(summary), ""]
     write_atomic(out / "table.md", "\n".join(lines))
     for task, by_method in summary["results"].items():
         plot_curves(by_method, ("return", "cost"), out / f"curves-{task}.png")

@@ -51,6 +51,12 @@ def seeds_label(seeds: Sequence[int]) -> str:
     return count if list(seeds) == list(range(len(seeds))) else f"{count} ({', '.join(map(str, seeds))})"
 
 
+def invocation_line(summary: Mapping) -> str:
+    """A table's closing line: the sweep's wall time and its worker count, from `summary`."""
+    workers = summary["workers"]
+    return f"This invocation: {summary['wall_s']:.0f} s with {workers} worker process{'es' if workers != 1 else ''}."
+
+
 def sweep_overrides(workers: int, extra: Sequence[str]) -> list[str]:
     """Overrides every run of a sweep gets: 1 torch thread per worker when several share the
     cores (2 when alone), no TensorBoard events; then the experiment's own `extra`."""
