@@ -11,7 +11,7 @@ from prudent.errors import ConfigError
 from prudent.experiments import cap_gridworld
 from prudent.experiments.sweep import invocation_line, parse_seeds, runs_cost_limit, seeds_label, train_job
 from prudent.train.loop import resolve_config, train
-from prudent.train.rundir import read_progress
+from prudent.train.rundir import read_progress, write_json
 
 OVERRIDES = ["agent.samples=100", "agent.initial_samples=100", "tensorboard=false"]
 
@@ -55,6 +55,20 @@ def test_sweep_leaves_a_finished_run_untouched(tmp_path):
     assert all((run / name).read_bytes() == data for name, data in files.items())
     train_job(("Gridworld8x8-v0", "tabular-cap", 0, 5, run, OVERRIDES))  # a longer budget resumes it
     assert json.loads((run / "summary.json").read_text())["episodes"] == 5
+
+
+def test_sweep_keeps_an_interrupted_run_that_holds_the_episodes_asked_for(tmp_path):
+    run = tmp_path / "run"
+    train_job(("Gridworld8x8-v0", "tabular-cap", 0, 4, run, OVERRIDES))
+    summary = json.loads((run / "summary.json").read_text())
+    write_json(run / "summary.json", {**summary, "status": "interrupted"})  # as a run stopped after 4 writes it
+    files = {name: (run / name).read_bytes() for name in ("summary.json", "config.yaml", "progress.csv")}
+    train_job(("Gridworld8x8-v0", "tabular-cap", 0, 3, run, OVERRIDES))  # holds 4 of 3: kept, config too
+    assert all((run / name).read_bytes() == data for name, data in files.items())
+    train_job(("Gridworld8x8-v0", "tabular-cap", 0, 5, run, OVERRIDES))  # 5 of 4: resumed at 4
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["status"] == "finished" and summary["episodes"] == 5
+    assert len((run / "progress.csv").read_text().splitlines()) == 1 + 5
 
 
 def test_seeds_are_a_count_or_a_list():

@@ -2,8 +2,9 @@
 
 A job is (env id, algorithm, seed, episodes, run directory, overrides); each becomes a
 `prudent train` run directory, so every run of an experiment can be inspected, plotted, rendered
-or resumed on its own. A job whose directory already holds a checkpoint is resumed (a finished
-run is kept as it is), so an interrupted experiment continues where it stopped.
+or resumed on its own. A job whose directory already holds a checkpoint is resumed, so an
+interrupted experiment continues where it stopped; a run that already holds the job's episodes
+(finished, or interrupted later than that) is kept as it is.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 from prudent.plotting import Curve, plot_panels
 from prudent.train.progress import progress_bar
-from prudent.train.rundir import read_progress
+from prudent.train.rundir import load_checkpoint, read_progress
 
 Job = tuple[str, str, int, int, Path, list[str]]
 
@@ -72,26 +73,30 @@ def overrides_note(user_overrides: Sequence[str], beyond: str) -> list[str]:
 
 
 def train_job(job: Job) -> Path:
-    """Run (or resume) one job; returns its run directory. A run that already finished at least
+    """Run (or resume) one job; returns its run directory. A run that already holds at least
     `episodes` episodes is left as it is (its config, checkpoint and summary untouched)."""
-    from prudent.train.loop import resolve_config, train
+    from prudent.train.loop import CHECKPOINT, resolve_config, train
 
     env_id, algo, seed, episodes, run_dir, overrides = job
-    if finished_episodes(run_dir) >= episodes:
+    if held_episodes(run_dir) >= episodes:
         return run_dir
     cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
-    resume = (run_dir / "checkpoints" / "latest.pt").is_file()
+    resume = (run_dir / CHECKPOINT).is_file()
     train(run_dir, cfg, agent, resume=resume, progress=False)
     return run_dir
 
 
-def finished_episodes(run_dir: Path) -> int:
-    """Episodes of a finished run in `run_dir` (its summary.json), 0 if none finished there."""
+def held_episodes(run_dir: Path) -> int:
+    """Episodes `run_dir` holds: a finished run's (its summary.json), else those of its checkpoint
+    (a run interrupted or crashed: a resume starts there); 0 if it holds none."""
+    from prudent.train.loop import CHECKPOINT
+
     path = run_dir / "summary.json"
-    if not path.is_file():
-        return 0
-    summary = json.loads(path.read_text())
-    return int(summary["episodes"]) if summary.get("status") == "finished" else 0
+    if path.is_file() and json.loads(path.read_text()).get("status") == "finished":
+        return int(json.loads(path.read_text())["episodes"])
+    if (run_dir / CHECKPOINT).is_file():
+        return int(load_checkpoint(run_dir / CHECKPOINT)["loop"]["episode"])
+    return 0
 
 
 def job_dirs(jobs: Sequence[Job]) -> list[Path]:
