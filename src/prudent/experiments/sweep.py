@@ -92,8 +92,9 @@ def held_episodes(run_dir: Path) -> int:
     from prudent.train.loop import CHECKPOINT
 
     path = run_dir / "summary.json"
-    if path.is_file() and json.loads(path.read_text()).get("status") == "finished":
-        return int(json.loads(path.read_text())["episodes"])
+    summary = json.loads(path.read_text()) if path.is_file() else {}
+    if summary.get("status") == "finished":
+        return int(summary["episodes"])
     if (run_dir / CHECKPOINT).is_file():
         return int(load_checkpoint(run_dir / CHECKPOINT)["loop"]["episode"])
     return 0
