@@ -41,6 +41,8 @@ def test_resume_reproduces_an_uninterrupted_run(tmp_path):
     full, part = read_progress(tmp_path / "full/progress.csv"), read_progress(tmp_path / "part/progress.csv")
     for col in ("return", "cost", "kappa", "env_steps"):
         assert full[col] == part[col], col
+    for d in ("full", "part"):  # one line ending, also across the resume's rewrite of the file
+        assert b"\r" not in (tmp_path / d / "progress.csv").read_bytes()
     summaries = [json.loads((tmp_path / d / "summary.json").read_text()) for d in ("full", "part")]
     for key in ("last10_return", "last10_cost", "cum_violations", "episodes"):  # the last 10 span the resume
         assert summaries[0][key] == pytest.approx(summaries[1][key]), key
