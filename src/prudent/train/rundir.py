@@ -15,6 +15,7 @@ from typing import Any
 import torch
 import yaml
 
+LINE_END = "\n"  # every progress.csv row; keep_rows rewrites the file in text mode, which yields "\n"
 PROGRESS_COLUMNS = ["env_steps", "episode", "return", "cost", "violation", "cum_violations", "wall_s"]
 
 
@@ -51,8 +52,6 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
 class ProgressCSV:
     """Append-only `progress.csv`: the contract's columns first, then the agent's metrics, sorted.
 
-    Rows end in "\\n" alone, also across `keep_rows`, which rewrites the file in text mode.
-
     A metric that first appears in a later row (a planner's timing once it starts planning)
     extends the header; earlier rows get empty cells. `keep_rows(n)` truncates the file to its
     first n data rows, used on resume so that episodes after the last checkpoint are not logged twice.
@@ -76,7 +75,7 @@ class ProgressCSV:
         if self.columns is None or any(k not in self.columns for k in row):
             self._extend(row)
         with self.path.open("a", newline="") as f:
-            csv.writer(f, lineterminator="\n").writerow([_fmt(row.get(c, "")) for c in self.columns])
+            csv.writer(f, lineterminator=LINE_END).writerow([_fmt(row.get(c, "")) for c in self.columns])
 
     def _extend(self, row: dict[str, Any]) -> None:
         known = set(self.columns or []) | set(row)
@@ -88,7 +87,7 @@ class ProgressCSV:
         lines = [columns] + [[r.get(c, "") for c in columns] for r in old_rows]
         tmp = self.path.with_name(self.path.name + ".tmp")
         with tmp.open("w", newline="") as f:
-            csv.writer(f, lineterminator="\n").writerows(lines)
+            csv.writer(f, lineterminator=LINE_END).writerows(lines)
         os.replace(tmp, self.path)
         self.columns = columns
 
