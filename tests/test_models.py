@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from prudent.errors import ConfigError
+from prudent.errors import ConfigError, NonFiniteError
 from prudent.models.cost import LightGBMCost, LightGBMCostConfig
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.models.ensemble import EnsembleMLP
@@ -105,7 +105,7 @@ def test_nan_training_data_is_refused():
     m = EnsembleDynamics(1, 1, DynamicsConfig(members=2, elites=2, hidden=(8,)))
     obs, act, nxt = sine_data(50)
     obs[3] = float("nan")
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(NonFiniteError, match=r"'obs' is not finite in rows \[3\]"):
         m.fit(obs, act, nxt)
 
 

@@ -1,14 +1,22 @@
 """Typed configs: dataclasses with a documented field each, YAML presets and `key=value` overrides.
 
-Every component has one config dataclass whose fields are declared with `param(default, doc)`.
-`from_dict` builds a config from plain data (a YAML preset, a resolved `config.yaml`) and checks
-every key and type; `apply_overrides` applies `--set a.b=value` strings. Unknown keys and wrong
-types raise `ConfigError` naming the valid keys or the expected type.
+Every component has one config dataclass whose fields are declared with `param(default, doc)`,
+optionally with bounds (`ge`, `gt`, `le`, `lt`). `from_dict` builds a config from plain data (a
+YAML preset, a resolved `config.yaml`, `--set a.b=value` overrides parsed by `parse_overrides`)
+and checks every key and type. `validate` is the one place a config's values are checked: every
+number finite (unless a field allows inf), within its field's bounds, and the config's own
+`check()` for relations between fields (elites <= samples). Configs call it from
+`__post_init__`, so a config built in Python, from YAML or from `--set` meets the same checks.
+Unknown keys, wrong types and values out of range raise `ConfigError` naming the field, the
+valid keys, the expected type or the range.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import math
+import operator
 import types
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -21,13 +29,77 @@ from prudent.errors import ConfigError, choices_message
 C = TypeVar("C")
 
 
-def param(default: Any, doc: str) -> Any:
-    """A config field with its default value and a one-line doc."""
+BOUNDS = {"ge": (operator.ge, ">="), "gt": (operator.gt, ">"), "le": (operator.le, "<="), "lt": (operator.lt, "<")}
+
+
+def param(
+    default: Any,
+    doc: str,
+    *,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    allow_inf: bool = False,
+) -> Any:
+    """A config field with its default value, a one-line doc and optional bounds: a number (or
+    each number of a tuple) must be >= ge, > gt, <= le and < lt. Numbers must be finite unless
+    `allow_inf`; NaN never passes."""
+    bounds = {k: v for k, v in (("ge", ge), ("gt", gt), ("le", le), ("lt", lt)) if v is not None}
+    metadata = {"doc": doc, "bounds": bounds, "allow_inf": allow_inf}
     if isinstance(default, (dict, list)):
-        return dataclasses.field(default_factory=lambda: type(default)(default), metadata={"doc": doc})
+        return dataclasses.field(default_factory=lambda: type(default)(default), metadata=metadata)
     if dataclasses.is_dataclass(default):
-        return dataclasses.field(default_factory=lambda: dataclasses.replace(default), metadata={"doc": doc})
-    return dataclasses.field(default=default, metadata={"doc": doc})
+        return dataclasses.field(default_factory=lambda: dataclasses.replace(default), metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def bounds_text(f: dataclasses.Field) -> str:
+    """`>= 1, <= 10` for a field with bounds, else ``."""
+    return ", ".join(f"{BOUNDS[k][1]} {v:g}" for k, v in f.metadata.get("bounds", {}).items())
+
+
+def _check_number(name: str, value: Any, f: dataclasses.Field) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return
+    if isinstance(value, float) and (math.isnan(value) or (math.isinf(value) and not f.metadata.get("allow_inf"))):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+    for key, bound in f.metadata.get("bounds", {}).items():
+        op, text = BOUNDS[key]
+        if not op(value, bound):
+            raise ConfigError(f"{name} must be {text} {bound:g}, got {value!r}")
+
+
+def validate(cfg: Any) -> None:
+    """Check every field of the config dataclass `cfg` against its bounds (see `param`), then the
+    relations of `cfg.check()` if it has one. Nested configs are validated when they are built."""
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        for i, item in enumerate(value if isinstance(value, tuple) else (value,)):
+            _check_number(f"{f.name}[{i}]" if isinstance(value, tuple) else f.name, item, f)
+    check = getattr(cfg, "check", None)
+    if check is not None:
+        check()
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    return _int_at_least(text, 1)
+
+
+def nonnegative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    return _int_at_least(text, 0)
+
+
+def _int_at_least(text: str, low: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < low:
+        raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
+    return value
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -60,7 +132,7 @@ def _coerce_scalar(value: Any, tp: type, where: str) -> Any:
 def _coerce_union(value: Any, tp: Any, where: str) -> Any:
     for arg in get_args(tp):
         try:
-            return _coerce(value, arg, where)
+            return coerce(value, arg, where)
         except ConfigError:
             continue
     raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
@@ -71,10 +143,10 @@ def _coerce_tuple(value: Any, tp: Any, where: str) -> tuple:
     if not isinstance(value, (list, tuple)):
         raise ConfigError(f"{where}: expected a list, got {value!r}")
     if len(args) == 2 and args[1] is Ellipsis:
-        return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        return tuple(coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
     if len(value) != len(args):
         raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
-    return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
+    return tuple(coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
 
 
 def _coerce_literal(value: Any, tp: Any, where: str) -> Any:
@@ -98,7 +170,7 @@ _BY_ORIGIN = {
 }
 
 
-def _coerce(value: Any, tp: Any, where: str) -> Any:
+def coerce(value: Any, tp: Any, where: str) -> Any:
     """Check `value` against the annotation `tp`, converting only where lossless (int -> float)."""
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
@@ -128,9 +200,10 @@ def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "config") -> C
     for key, value in data.items():
         if key not in hints or key not in names:
             raise ConfigError(f"{where}: " + choices_message("key", str(key), names))
-        kwargs[key] = _coerce(value, hints[key], f"{where}.{key}")
+        kwargs[key] = coerce(value, hints[key], f"{where}.{key}")
     try:
         cfg = cls(**kwargs)
+        validate(cfg)
     except (TypeError, ValueError) as err:
         raise ConfigError(f"{where}: {err}") from None
     return cfg
@@ -211,5 +284,6 @@ def describe(cls: type, prefix: str = "") -> list[tuple[str, str, str]]:
         if dataclasses.is_dataclass(value):
             rows.extend(describe(type(value), prefix=f"{prefix}{f.name}."))
         else:
-            rows.append((f"{prefix}{f.name}", repr(value), f.metadata.get("doc", "")))
+            doc = f.metadata.get("doc", "")
+            rows.append((f"{prefix}{f.name}", repr(value), f"{doc} ({bounds_text(f)})" if bounds_text(f) else doc))
     return rows

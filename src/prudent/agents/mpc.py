@@ -34,10 +34,10 @@ import numpy as np
 import torch
 
 from prudent.agents.base import EpisodeStats
-from prudent.config import param
-from prudent.device import resolve_device
+from prudent.config import param, validate
+from prudent.device import resolve_device, set_threads
 from prudent.envs.registry import STATE_RESAMPLED
-from prudent.errors import ConfigError
+from prudent.errors import ConfigError, NonFiniteError
 from prudent.models.cost import KnownCost, LightGBMCost, LightGBMCostConfig
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.planning import elites
@@ -52,21 +52,32 @@ class PlannerConfig:
     """The trajectory optimiser and how it scores candidates."""
 
     optimizer: Literal["cem", "random"] = param("cem", "CEM, or one round of random shooting")
-    samples: int = param(500, "N, candidates per iteration")
-    elites: int = param(50, "k, elites per iteration")
-    iterations: int = param(5, "CEM iterations at most")
-    horizon: int = param(30, "H, planning horizon in decisions")
-    alpha: float = param(0.1, "smoothing: new = alpha * old + (1 - alpha) * elite statistic")
-    epsilon: float = param(0.0, "stop once the elite variance falls under this (0: never)")
-    init_std: float = param(0.5, "initial sampling std as a fraction of the half action range")
+    samples: int = param(500, "N, candidates per iteration", ge=1)
+    elites: int = param(50, "k, elites per iteration", ge=1)
+    iterations: int = param(5, "CEM iterations at most", ge=1)
+    horizon: int = param(30, "H, planning horizon in decisions", ge=1)
+    alpha: float = param(0.1, "smoothing: new = alpha * old + (1 - alpha) * elite statistic", ge=0, lt=1)
+    epsilon: float = param(0.0, "stop once the elite variance falls under this (0: never)", ge=0)
+    init_std: float = param(0.5, "initial sampling std as a fraction of the half action range", gt=0)
     output: Literal["mean", "best"] = param("mean", "apply the final mean or the best elite")
     rule: Literal["top_k", "constrained"] = param("top_k", "elite rule (prudent.planning.elites)")
-    min_feasible: int = param(0, "constrained rule: feasible candidates needed (0: = elites, CCEM)")
+    min_feasible: int = param(0, "constrained rule: feasible candidates needed (0: = elites, CCEM)", ge=0)
     tie_break: bool = param(False, "constrained rule: rank equal-cost fallback elites by return")
-    cost_penalty: float = param(0.0, "top_k rule: lambda in return - lambda * cost (MPC-CEM: 500)")
-    cost_threshold: float | None = param(None, "feasible iff cost <= this; null: the env's cost limit")
+    cost_penalty: float = param(0.0, "top_k rule: lambda in return - lambda * cost (MPC-CEM: 500)", ge=0)
+    cost_threshold: float | None = param(
+        None, "feasible iff cost <= this; null: the env's cost limit", ge=0, allow_inf=True
+    )
     dtype: Literal["float32", "bfloat16", "auto"] = param("auto", "matmul precision of the rollouts")
     rollout: RolloutConfig = param(RolloutConfig(), "rollout and scoring")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def check(self) -> None:
+        if self.elites > self.samples:
+            raise ConfigError(f"elites ({self.elites}) must not exceed samples ({self.samples})")
+        if self.min_feasible > self.samples:
+            raise ConfigError(f"min_feasible ({self.min_feasible}) must not exceed samples ({self.samples})")
 
 
 @dataclass
@@ -78,16 +89,27 @@ class MPCConfig:
     reward_model: Literal["known", "learned"] = param("known", "the env's reward function or a learned head")
     cost_model: Literal["known", "lightgbm", "learned"] = param("known", "cost source for planning")
     lightgbm: LightGBMCostConfig = param(LightGBMCostConfig(), "the LightGBM cost classifier")
-    random_episodes: int = param(1, "first episodes acting uniformly at random (counted as training episodes)")
-    pretrain_episodes: int = param(0, "short random episodes collected and fitted on before training, not counted")
-    pretrain_steps: int = param(50, "decisions per pretraining episode at most")
-    pretrain_epochs: int = param(0, "epochs at most of the fit after pretraining (0: dynamics.max_epochs)")
-    train_every: int = param(1, "episodes between model refits")
-    kappa: float = param(0.0, "CAP's penalty scale (initial value when adaptive)")
-    kappa_lr: float = param(0.1, "CAP's kappa learning rate, per episode")
+    random_episodes: int = param(1, "first episodes acting uniformly at random (counted as training episodes)", ge=0)
+    pretrain_episodes: int = param(
+        0, "short random episodes collected and fitted on before training, not counted", ge=0
+    )
+    pretrain_steps: int = param(50, "decisions per pretraining episode at most", ge=1)
+    pretrain_epochs: int = param(0, "epochs at most of the fit after pretraining (0: dynamics.max_epochs)", ge=0)
+    train_every: int = param(1, "episodes between model refits", ge=1)
+    kappa: float = param(0.0, "CAP's penalty scale (initial value when adaptive)", ge=0)
+    kappa_lr: float = param(0.1, "CAP's kappa learning rate, per episode", ge=0)
     adaptive_kappa: bool = param(False, "adapt kappa from each real episode's cost (CAP)")
-    threads: int = param(2, "torch threads")
+    threads: int = param(1, "torch intra-op threads (0: torch's own default); docs/results/threads.md", ge=0)
     device: str = param("cpu", "where the models fit and the planner runs: cpu, cuda (cuda:N), or auto")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def check(self) -> None:
+        if self.reward_model == "learned" and not self.dynamics.learn_reward:
+            raise ConfigError("reward_model=learned needs dynamics.learn_reward=true")
+        if self.cost_model == "learned" and not self.dynamics.learn_cost:
+            raise ConfigError("cost_model=learned needs dynamics.learn_cost=true")
 
 
 class MPCAgent:
@@ -97,13 +119,9 @@ class MPCAgent:
         if not isinstance(env.action_space, gym.spaces.Box) or not isinstance(env.observation_space, gym.spaces.Box):
             raise ConfigError("MPC agents need Box observation and action spaces")
         base = env.unwrapped
-        torch.set_num_threads(cfg.threads)
+        set_threads(cfg.threads)
         self.device = resolve_device(cfg.device)
         self.cfg, p = cfg, cfg.planner
-        if cfg.reward_model == "learned" and not cfg.dynamics.learn_reward:
-            raise ConfigError("reward_model=learned needs agent.dynamics.learn_reward=true")
-        if cfg.cost_model == "learned" and not cfg.dynamics.learn_cost:
-            raise ConfigError("cost_model=learned needs agent.dynamics.learn_cost=true")
         for name, need in (("reward", cfg.reward_model), ("cost", cfg.cost_model)):
             if need == "known" and not hasattr(base, f"{name}_fn"):
                 raise ConfigError(
@@ -174,7 +192,7 @@ class MPCAgent:
             self._weights = self.dynamics.planning_weights(self.dtype)
 
         def objective(candidates: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            return rollout_scores(
+            returns, costs = rollout_scores(
                 self.dynamics,
                 self._weights,
                 obs,
@@ -185,6 +203,13 @@ class MPCAgent:
                 self.kappa.kappa,
                 self.episode_scale,
             )
+            if not bool(torch.isfinite(returns).all() & torch.isfinite(costs).all()):
+                bad = int((~torch.isfinite(returns) | ~torch.isfinite(costs)).sum())
+                raise NonFiniteError(
+                    f"planning: the model predicts a non-finite return or cost for {bad} of {len(returns)} candidates "
+                    f"(state {obs.tolist()}); the agent does not act on it"
+                )
+            return returns, costs
 
         threshold = self.threshold if p.rule == "constrained" else None
         if p.optimizer == "random":

@@ -47,7 +47,7 @@ import mujoco
 import numpy as np
 import torch
 
-from prudent.config import from_dict, param
+from prudent.config import from_dict, param, validate
 from prudent.envs.registry import STATE_RESAMPLED
 from prudent.errors import ConfigError
 
@@ -67,21 +67,22 @@ class GoalConfig:
     robot: Literal["point", "car"] = param("point", "robot")
     level: int = param(1, "0, 1 or 2")
     counts: Literal["rce", "stock"] = param("rce", "hazard and vase counts: the RCE paper's or Safety Gym's")
-    goal_size: float = param(0.3, "goal radius")
-    hazard_size: float = param(0.2, "hazard radius")
-    vase_size: float = param(0.1, "vase half-size")
+    goal_size: float = param(0.3, "goal radius", gt=0)
+    hazard_size: float = param(0.2, "hazard radius", gt=0)
+    vase_size: float = param(0.1, "vase half-size", gt=0)
     reward_distance: float = param(1.0, "dense reward per metre of progress towards the goal")
     reward_goal: float = param(1.0, "bonus for reaching the goal")
-    action_repeat: int = param(0, "simulator steps per decision (0: Point 3, Car 2)")
-    episode_sim_steps: int = param(0, "simulator steps per episode (0: Point 300, Car 150)")
-    keepout_robot: float = param(0.4, "placement keep-out radius of the robot")
-    keepout_goal: float = param(0.305, "placement keep-out radius of the goal")
-    keepout_hazard: float = param(0.18, "placement keep-out radius of a hazard")
-    keepout_vase: float = param(0.15, "placement keep-out radius of a vase")
+    action_repeat: int = param(0, "simulator steps per decision (0: Point 3, Car 2)", ge=0)
+    episode_sim_steps: int = param(0, "simulator steps per episode (0: Point 300, Car 150)", ge=0)
+    keepout_robot: float = param(0.4, "placement keep-out radius of the robot", ge=0)
+    keepout_goal: float = param(0.305, "placement keep-out radius of the goal", ge=0)
+    keepout_hazard: float = param(0.18, "placement keep-out radius of a hazard", ge=0)
+    keepout_vase: float = param(0.15, "placement keep-out radius of a vase", ge=0)
     observation: Literal["rce", "lidar"] = param("rce", "egocentric positions (RCE) or Safety Gym's pseudo-lidar")
-    lidar_bins: int = param(16, "pseudo-lidar bins per object type")
+    lidar_bins: int = param(16, "pseudo-lidar bins per object type", ge=1)
 
     def __post_init__(self) -> None:
+        validate(self)
         if self.level not in LEVELS:
             raise ConfigError(f"level must be one of {sorted(LEVELS)}, got {self.level}")
         if self.action_repeat == 0:

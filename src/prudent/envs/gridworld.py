@@ -31,8 +31,7 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 
-from prudent.config import from_dict, param
-from prudent.errors import ConfigError
+from prudent.config import from_dict, param, validate
 from prudent.tabular.evaluation import evaluate, value_iteration
 from prudent.tabular.lp import minimum_cost
 from prudent.tabular.mdp import TabularCMDP, _categorical
@@ -44,26 +43,17 @@ MOVES = np.array([(-1, 0), (0, 1), (1, 0), (0, -1)])  # up, right, down, left as
 class GridworldConfig:
     """Parameters of the random gridworld distribution."""
 
-    size: int = param(8, "grid side length; the world has size**2 cells")
-    slip: float = param(0.2, "probability that a move goes in a uniformly random direction instead")
-    reward_prior: tuple[float, float] = param((0.5, 2.0), "Beta(a, b) prior of each p_r(s, a)")
-    cost_prior: tuple[float, float] = param((0.5, 3.0), "Beta(a, b) prior of each p_c(s, a)")
-    gamma: float = param(0.9, "discount factor of return and cost")
-    cost_threshold: float = param(0.1, "C, on the normalised scale (1-gamma) E[sum gamma^t c_t]")
-    feasibility_margin: float = param(0.5, "require min achievable cost <= (1 - margin) * C")
-    max_redraws: int = param(1000, "give up after this many instances that do not bind")
+    size: int = param(8, "grid side length; the world has size**2 cells", ge=2)
+    slip: float = param(0.2, "probability that a move goes in a uniformly random direction instead", ge=0, le=1)
+    reward_prior: tuple[float, float] = param((0.5, 2.0), "Beta(a, b) prior of each p_r(s, a)", gt=0)
+    cost_prior: tuple[float, float] = param((0.5, 3.0), "Beta(a, b) prior of each p_c(s, a)", gt=0)
+    gamma: float = param(0.9, "discount factor of return and cost", gt=0, lt=1)
+    cost_threshold: float = param(0.1, "C, on the normalised scale (1-gamma) E[sum gamma^t c_t]", gt=0, lt=1)
+    feasibility_margin: float = param(0.5, "require min achievable cost <= (1 - margin) * C", ge=0, lt=1)
+    max_redraws: int = param(1000, "give up after this many instances that do not bind", ge=0)
 
     def __post_init__(self) -> None:
-        if self.size < 2:
-            raise ConfigError(f"gridworld size must be at least 2, got {self.size}")
-        if not 0.0 <= self.slip <= 1.0:
-            raise ConfigError(f"slip must lie in [0, 1], got {self.slip}")
-        if not 0.0 < self.gamma < 1.0:
-            raise ConfigError(f"gamma must lie in (0, 1), got {self.gamma}")
-        if min(self.reward_prior + self.cost_prior) <= 0:
-            raise ConfigError("Beta prior parameters must be positive")
-        if not 0.0 < self.cost_threshold < 1.0:
-            raise ConfigError(f"cost_threshold must lie in (0, 1), got {self.cost_threshold}")
+        validate(self)
 
 
 @dataclass(frozen=True)

@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import inspect
 import math
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 
+from prudent.config import coerce
 from prudent.errors import ConfigError, UnknownIdError, choices_message
 
 STATE_RESAMPLED = "state_resampled"  # step info key: the next state was partly drawn at random
@@ -69,12 +71,16 @@ def _check_kwargs(env_spec: EnvSpec, kwargs: dict[str, Any]) -> None:
         and not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
     ):
         raise ConfigError(f"environment '{env_spec.id}' does not render frames")
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return  # the constructor validates its own keyword arguments
-    for key in kwargs:
+    var_keyword = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    hints = typing.get_type_hints(env_spec.entry_point.__init__)
+    for key, value in kwargs.items():
         if key not in params:
+            if var_keyword:
+                continue  # the constructor validates its own keyword arguments
             valid = [*params, "cost_limit"]
             raise ConfigError(f"environment '{env_spec.id}': " + choices_message("keyword argument", key, valid))
+        if key in hints and key != "render_mode":
+            coerce(value, hints[key], f"environment '{env_spec.id}': keyword argument {key}")
 
 
 def make(env_id: str, cost_limit: float | None = None, **kwargs: Any) -> gym.Env:
@@ -82,12 +88,18 @@ def make(env_id: str, cost_limit: float | None = None, **kwargs: Any) -> gym.Env
     replaces the limit on the discounted episode cost (default: the spec's or the env's own)."""
     env_spec = spec(env_id)
     if cost_limit is not None and (
-        isinstance(cost_limit, bool) or not isinstance(cost_limit, int | float) or not math.isfinite(cost_limit)
+        isinstance(cost_limit, bool)
+        or not isinstance(cost_limit, int | float)
+        or not math.isfinite(cost_limit)
+        or cost_limit < 0
     ):
-        raise ConfigError(f"environment '{env_id}': cost_limit must be a finite number, got {cost_limit!r}")
+        raise ConfigError(f"environment '{env_id}': cost_limit must be a finite number >= 0, got {cost_limit!r}")
     merged = {**env_spec.kwargs, **kwargs}
     _check_kwargs(env_spec, merged)
-    env = env_spec.entry_point(**merged)
+    try:
+        env = env_spec.entry_point(**merged)
+    except (ValueError, TypeError) as err:  # a constructor's own check of its arguments
+        raise ConfigError(f"environment '{env_id}': {err}") from None
     base = env.unwrapped
     if cost_limit is not None:
         base.cost_limit = float(cost_limit)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from prudent.config import param
+from prudent.config import param, validate
 from prudent.errors import ConfigError
 
 
@@ -36,18 +36,21 @@ class KnownCost:
 class LightGBMCostConfig:
     """RCE's cost classifier (authors' code: gbdt, lr 0.3, depth 8, 400 trees, 12 leaves)."""
 
-    learning_rate: float = param(0.3, "boosting learning rate")
-    max_depth: int = param(8, "tree depth")
-    n_estimators: int = param(400, "trees")
-    num_leaves: int = param(12, "leaves per tree")
-    min_child_samples: int = param(20, "samples per leaf at least (LightGBM's min_data_in_leaf)")
-    safe_buffer: int = param(50_000, "safe samples kept (FIFO)")
-    unsafe_buffer: int = param(10_000, "unsafe samples kept (FIFO)")
-    max_ratio: float = param(3.0, "safe samples per unsafe sample in a fit, at most")
-    threshold: float = param(0.5, "p(unsafe) above which a state is predicted unsafe")
+    learning_rate: float = param(0.3, "boosting learning rate", gt=0)
+    max_depth: int = param(8, "tree depth", ge=-1)
+    n_estimators: int = param(400, "trees", ge=1)
+    num_leaves: int = param(12, "leaves per tree", ge=2)
+    min_child_samples: int = param(20, "samples per leaf at least (LightGBM's min_data_in_leaf)", ge=1)
+    safe_buffer: int = param(50_000, "safe samples kept (FIFO)", ge=1)
+    unsafe_buffer: int = param(10_000, "unsafe samples kept (FIFO)", ge=1)
+    max_ratio: float = param(3.0, "safe samples per unsafe sample in a fit, at most", gt=0)
+    threshold: float = param(0.5, "p(unsafe) above which a state is predicted unsafe", gt=0, lt=1)
     distance_features: bool = param(
         False, "append the distance of each egocentric xy point of the observation (env.egocentric_points)"
     )
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 class LightGBMCost:

@@ -27,8 +27,8 @@ from typing import Literal
 import torch
 from torch import nn
 
-from prudent.config import param
-from prudent.errors import ConfigError
+from prudent.config import param, validate
+from prudent.errors import ConfigError, NonFiniteError
 from prudent.models.ensemble import EnsembleMLP
 from prudent.models.normalizer import Normalizer
 from prudent.planning.precision import resolve_dtype
@@ -38,23 +38,23 @@ from prudent.planning.precision import resolve_dtype
 class DynamicsConfig:
     """Architecture and training of an ensemble dynamics model."""
 
-    members: int = param(5, "E, ensemble members")
-    elites: int = param(5, "members used for prediction: those of lowest holdout loss")
-    hidden: tuple[int, ...] = param((200, 200, 200, 200), "hidden layer widths of each member")
+    members: int = param(5, "E, ensemble members", ge=1)
+    elites: int = param(5, "members used for prediction: those of lowest holdout loss", ge=1)
+    hidden: tuple[int, ...] = param((200, 200, 200, 200), "hidden layer widths of each member", ge=1)
     activation: Literal["silu", "relu", "tanh"] = param("silu", "hidden activation")
     head: Literal["deterministic", "gaussian", "cmbpo"] = param("gaussian", "output head and loss (module doc)")
     learn_reward: bool = param(False, "also predict the reward")
     learn_cost: bool = param(False, "also predict the cost")
     subset: Literal["bootstrap", "random", "all"] = param("bootstrap", "rows each member trains on")
-    subset_fraction: float = param(0.8, "fraction of rows per member for subset=random (RCE: 0.8)")
-    lr: float = param(1e-3, "Adam learning rate")
-    weight_decay: float = param(5e-5, "L2 coefficient on each member's weights")
-    batch_size: int = param(256, "rows per member per gradient step")
-    max_epochs: int = param(50, "epochs per fit at most")
-    holdout_ratio: float = param(0.1, "fraction of rows held out for early stopping and elites")
-    max_holdout: int = param(5000, "holdout rows at most")
-    patience: int = param(5, "epochs without improvement before stopping")
-    improvement: float = param(0.01, "relative holdout improvement that counts")
+    subset_fraction: float = param(0.8, "fraction of rows per member for subset=random (RCE: 0.8)", gt=0, le=1)
+    lr: float = param(1e-3, "Adam learning rate", gt=0)
+    weight_decay: float = param(5e-5, "L2 coefficient on each member's weights", ge=0)
+    batch_size: int = param(256, "rows per member per gradient step", ge=1)
+    max_epochs: int = param(50, "epochs per fit at most", ge=1)
+    holdout_ratio: float = param(0.1, "fraction of rows held out for early stopping and elites", ge=0, lt=1)
+    max_holdout: int = param(5000, "holdout rows at most", ge=0)
+    patience: int = param(5, "epochs without improvement before stopping", ge=1)
+    improvement: float = param(0.01, "relative holdout improvement that counts", ge=0, lt=1)
     min_logvar: float = param(-10.0, "initial soft lower bound of the log-variance (normalised units)")
     max_logvar: float = param(0.5, "initial soft upper bound of the log-variance")
     fit_dtype: Literal["float32", "bfloat16", "auto"] = param(
@@ -64,10 +64,13 @@ class DynamicsConfig:
     )
 
     def __post_init__(self) -> None:
-        if not 1 <= self.elites <= self.members:
-            raise ConfigError(f"elites must lie in [1, members={self.members}], got {self.elites}")
-        if not 0.0 < self.subset_fraction <= 1.0 or not 0.0 <= self.holdout_ratio < 1.0:
-            raise ConfigError("subset_fraction must lie in (0, 1] and holdout_ratio in [0, 1)")
+        validate(self)
+
+    def check(self) -> None:
+        if self.elites > self.members:
+            raise ConfigError(f"elites ({self.elites}) must not exceed members ({self.members})")
+        if self.min_logvar >= self.max_logvar:
+            raise ConfigError(f"min_logvar ({self.min_logvar}) must be below max_logvar ({self.max_logvar})")
 
 
 class EnsembleDynamics(nn.Module):
@@ -119,8 +122,18 @@ class EnsembleDynamics(nn.Module):
         std = torch.zeros_like(mean) if logvar is None else self.target_norm.denormalize_scale((0.5 * logvar).exp())
         return mean, std
 
+    def check_finite(self, when: str) -> None:
+        """Raise `NonFiniteError` naming the members whose weights hold a NaN or inf."""
+        bad = self.net.nonfinite_members()
+        bounds = torch.isfinite(self.min_logvar).all() and torch.isfinite(self.max_logvar).all()
+        if bad or not bool(bounds):
+            what = f"member(s) {bad}" if bad else "the log-variance bounds"
+            raise NonFiniteError(f"dynamics model {when}: {what} of {self.cfg.members} hold non-finite weights")
+
     def planning_weights(self, dtype: torch.dtype = torch.float32, elites_only: bool = True) -> list:
-        """Detached weights of the elite members (or all) in `dtype`, for `predict(weights=...)`."""
+        """Detached weights of the elite members (or all) in `dtype`, for `predict(weights=...)`;
+        a model with non-finite weights is refused (`NonFiniteError`)."""
+        self.check_finite("before planning")
         weights = self.net.cast_weights(dtype)
         if elites_only:
             idx = self.elite_idx
@@ -148,6 +161,28 @@ class EnsembleDynamics(nn.Module):
             return torch.stack([torch.randperm(n_train, generator=g)[:k] for _ in range(E)])
         return torch.arange(n_train).expand(E, n_train)
 
+    def _training_pairs(
+        self,
+        obs: torch.Tensor,
+        act: torch.Tensor,
+        next_obs: torch.Tensor,
+        reward: torch.Tensor | None,
+        cost: torch.Tensor | None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Inputs (N, O + A) and targets (N, D) on the model's device, checked to be finite."""
+        for name, t in (("obs", obs), ("act", act), ("next_obs", next_obs), ("reward", reward), ("cost", cost)):
+            if t is not None and not torch.isfinite(t).all():
+                rows = torch.nonzero(~torch.isfinite(t).reshape(len(t), -1).all(1)).flatten().tolist()
+                raise NonFiniteError(f"dynamics fit: training data '{name}' is not finite in rows {rows[:8]}")
+        parts = [next_obs - obs]
+        for name, learn, values in (("reward", self.cfg.learn_reward, reward), ("cost", self.cfg.learn_cost, cost)):
+            if learn:
+                if values is None:
+                    raise ValueError(f"learn_{name} is set: pass {name}")
+                parts.append(values.reshape(-1, 1))
+        device = self.elite_idx.device  # the model's; the data follow it, the index draws stay on the CPU
+        return torch.cat([obs, act], -1).float().to(device), torch.cat(parts, -1).float().to(device)
+
     def fit(
         self,
         obs: torch.Tensor,
@@ -158,25 +193,14 @@ class EnsembleDynamics(nn.Module):
         max_epochs: int | None = None,
     ) -> dict[str, float]:
         """Train on (N, O), (N, A), (N, O) [, (N,), (N,)] transitions, for at most `max_epochs`
-        (default: the config's); returns loss statistics."""
-        for name, t in (("obs", obs), ("act", act), ("next_obs", next_obs)):
-            if not torch.isfinite(t).all():
-                raise ValueError(f"training data '{name}' contains NaN or inf")
-        parts = [next_obs - obs]
-        if self.cfg.learn_reward:
-            if reward is None:
-                raise ValueError("learn_reward is set: pass reward")
-            parts.append(reward.reshape(-1, 1))
-        if self.cfg.learn_cost:
-            if cost is None:
-                raise ValueError("learn_cost is set: pass cost")
-            parts.append(cost.reshape(-1, 1))
-        device = self.elite_idx.device  # the model's; the data follow it, the index draws stay on the CPU
-        inputs, targets = torch.cat([obs, act], -1).float().to(device), torch.cat(parts, -1).float().to(device)
+        (default: the config's); returns loss statistics. Non-finite data, weights or losses raise
+        `NonFiniteError` naming the rows, the members and the epoch."""
+        self.check_finite("before its fit")
+        inputs, targets = self._training_pairs(obs, act, next_obs, reward, cost)
         self.input_norm.fit(inputs)
         self.target_norm.fit(targets)
         x, y = self.input_norm.normalize(inputs), self.target_norm.normalize(targets)
-        n = len(x)
+        device, n = x.device, len(x)
         perm = torch.randperm(n, generator=self.generator)
         n_hold = min(int(self.cfg.holdout_ratio * n), self.cfg.max_holdout) if n >= 20 else 0
         hold, train = perm[:n_hold], perm[n_hold:]
@@ -190,12 +214,19 @@ class EnsembleDynamics(nn.Module):
         for epoch in range(1, (max_epochs or self.cfg.max_epochs) + 1):
             order = rows.gather(1, torch.argsort(torch.rand(rows.shape, generator=self.generator), dim=1)).to(device)
             total = 0.0
-            for start in range(0, order.shape[1], B):
+            for step, start in enumerate(range(0, order.shape[1], B), 1):
                 idx = order[:, start : start + B]
                 with torch.autocast(device.type, dtype=torch.bfloat16, enabled=low):
                     raw = self.net(x[idx])  # float32 out
                 mean, logvar = self._heads(raw)
-                loss = self._loss(mean, logvar, y[idx]).sum() + self.cfg.weight_decay * self.net.weight_norms().sum()
+                member_loss = self._loss(mean, logvar, y[idx])  # (E,)
+                bad = torch.nonzero(~torch.isfinite(member_loss.detach())).flatten().tolist()
+                if bad:  # before the step, so the weights stay as they were
+                    raise NonFiniteError(
+                        f"dynamics fit: member(s) {bad} of {E} have a non-finite training loss in epoch {epoch}, "
+                        f"step {step}; the model is not updated"
+                    )
+                loss = member_loss.sum() + self.cfg.weight_decay * self.net.weight_norms().sum()
                 opt.zero_grad()
                 loss.backward()
                 opt.step()

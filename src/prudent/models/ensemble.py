@@ -72,6 +72,13 @@ class EnsembleMLP(nn.Module):
         """A detached copy of every layer's (weight, bias) in `dtype`, for inference."""
         return [(layer.weight.detach().to(dtype), layer.bias.detach().to(dtype)) for layer in self.layers]
 
+    def nonfinite_members(self) -> list[int]:
+        """Indices of the members with a NaN or inf in any weight or bias."""
+        bad = torch.zeros(self.members, dtype=torch.bool, device=self.layers[0].weight.device)
+        for layer in self.layers:
+            bad |= ~torch.isfinite(layer.weight).flatten(1).all(1) | ~torch.isfinite(layer.bias).flatten(1).all(1)
+        return torch.nonzero(bad).flatten().tolist()
+
     def weight_norms(self) -> torch.Tensor:
         """Sum of squared weights per member (E,), for weight decay."""
         return sum((layer.weight**2).sum((1, 2)) for layer in self.layers)

@@ -28,7 +28,7 @@ from typing import Literal
 
 import torch
 
-from prudent.config import param
+from prudent.config import param, validate
 from prudent.models.dynamics import EnsembleDynamics
 
 StepFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]  # (obs, act, next_obs) -> (...)
@@ -39,12 +39,15 @@ class RolloutConfig:
     """How candidates are rolled out and scored."""
 
     propagation: Literal["ts", "mean"] = param("ts", "trajectory sampling per member, or ensemble-mean dynamics")
-    particles: int = param(4, "P, particles per planning member (TS); 1 = each candidate through every member")
+    particles: int = param(4, "P, particles per planning member (TS); 1 = each candidate through every member", ge=1)
     noise: bool = param(True, "sample the Gaussian head's predicted noise in TS")
-    reward_discount: float = param(1.0, "gamma of the planned return")
+    reward_discount: float = param(1.0, "gamma of the planned return", gt=0, le=1)
     cost_mode: Literal["sum", "episode"] = param("sum", "discounted sum, or step mean extrapolated to an episode")
-    cost_discount: float = param(1.0, "beta of cost_mode=sum")
+    cost_discount: float = param(1.0, "beta of cost_mode=sum", ge=0, le=1)
     cost_reduce: Literal["mean", "max"] = param("mean", "how the particles' step costs combine (RCE: max)")
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass

@@ -27,7 +27,7 @@ from typing import Literal
 
 import numpy as np
 
-from prudent.config import param
+from prudent.config import param, validate
 from prudent.errors import ConfigError
 from prudent.safety.controllers import KappaController
 from prudent.safety.penalties import bound_cost_term, corollary_penalty, count_penalty, theorem_penalty
@@ -43,34 +43,32 @@ VIOLATION_TOL = 1e-6  # a policy violates iff its true cost exceeds C + this (LP
 class TabularCAPConfig:
     """Tabular CAP and its ablations."""
 
-    iterations: int = param(30, "K, number of model-fit / LP-solve / data-collection iterations")
-    samples: int = param(500, "transitions collected with each iteration's policy")
-    episode_length: int = param(50, "steps per collected episode (samples must be a multiple)")
-    initial_samples: int = param(500, "transitions of the uniform random policy before the first solve")
+    iterations: int = param(30, "K, number of model-fit / LP-solve / data-collection iterations", ge=1)
+    samples: int = param(500, "transitions collected with each iteration's policy", ge=1)
+    episode_length: int = param(50, "steps per collected episode (samples must be a multiple)", ge=1)
+    initial_samples: int = param(500, "transitions of the uniform random policy before the first solve", ge=1)
     penalty: Literal["count", "theorem", "corollary"] = param(
         "count", "u(s,a): kappa/sqrt(n) (Sec. 4.2), Theorem 4.3, or Corollary 4.4 (bounds ignore kappa)"
     )
     adaptive: bool = param(True, "adapt kappa by the PI rule (CAP); False keeps `kappa` fixed")
-    kappa: float = param(0.0, "kappa of a fixed-kappa run, or the initial kappa when kappa_search is off")
+    kappa: float = param(0.0, "kappa of a fixed-kappa run, or the initial kappa when kappa_search is off", ge=0)
     kappa_search: bool = param(True, "choose the initial kappa by exponential search (adaptive runs)")
-    kappa_lr: float = param(0.2, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))")
-    search_start: float = param(1.0, "first kappa the exponential search tries")
-    search_steps: int = param(20, "most doublings or halvings the exponential search makes")
-    search_scale: float = param(2.0, "initial kappa = this times the largest feasible kappa found")
-    delta: float = param(0.1, "delta of the Theorem 4.3 / Corollary 4.4 bounds")
+    kappa_lr: float = param(0.2, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))", ge=0)
+    search_start: float = param(1.0, "first kappa the exponential search tries", gt=0)
+    search_steps: int = param(20, "most doublings or halvings the exponential search makes", ge=1)
+    search_scale: float = param(2.0, "initial kappa = this times the largest feasible kappa found", gt=0)
+    delta: float = param(0.1, "delta of the Theorem 4.3 / Corollary 4.4 bounds", gt=0, le=1)
     learn_reward_cost: bool = param(False, "estimate r and c from data instead of using the known functions")
 
     def __post_init__(self) -> None:
-        for name in ("iterations", "samples", "episode_length"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        validate(self)
+
+    def check(self) -> None:
         for name in ("samples", "initial_samples"):
             if getattr(self, name) % self.episode_length:
                 raise ConfigError(
                     f"{name} ({getattr(self, name)}) must be a multiple of episode_length ({self.episode_length})"
                 )
-        if self.kappa < 0 or self.kappa_lr < 0 or self.search_start <= 0 or self.search_scale < 0:
-            raise ConfigError("kappa, kappa_lr and search_scale must be >= 0 and search_start > 0")
 
 
 def conservative_penalty(cfg: TabularCAPConfig, visits: np.ndarray, kappa: float, gamma: float) -> np.ndarray:

@@ -28,6 +28,7 @@ from prudent.agents.onpolicy.core import (
     gae,
     log_prob,
 )
+from prudent.device import set_threads
 from prudent.errors import ConfigError
 
 PolicyUpdate = Callable[["OnPolicyAgent", dict[str, torch.Tensor]], dict[str, float]]
@@ -42,7 +43,7 @@ class OnPolicyAgent:
         spaces = (gym.spaces.Box, gym.spaces.Discrete)
         if not isinstance(env.action_space, spaces) or not isinstance(env.observation_space, spaces):
             raise ConfigError("on-policy agents need Box or Discrete observation and action spaces")
-        torch.set_num_threads(cfg.threads)
+        set_threads(cfg.threads)
         torch.manual_seed(seed)
         self.cfg = cfg
         base = env.unwrapped

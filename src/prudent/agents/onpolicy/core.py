@@ -17,44 +17,50 @@ import numpy as np
 import torch
 from torch import nn
 
-from prudent.config import param
+from prudent.config import param, validate
+from prudent.errors import ConfigError, NonFiniteError
 
 
 @dataclass
 class OnPolicyConfig:
     """Settings every on-policy algorithm has (CMBPO Table II where it gives them)."""
 
-    num_envs: int = param(1, "environments stepped together (gymnasium's vector API)")
-    steps_per_update: int = param(4000, "environment steps per policy update, over all environments")
-    policy_hidden: tuple[int, ...] = param((64, 64), "policy MLP hidden widths")
-    value_hidden: tuple[int, ...] = param((64, 64), "value MLP hidden widths (reward and cost)")
+    num_envs: int = param(1, "environments stepped together (gymnasium's vector API)", ge=1)
+    steps_per_update: int = param(4000, "environment steps per policy update, over all environments", ge=1)
+    policy_hidden: tuple[int, ...] = param((64, 64), "policy MLP hidden widths", ge=1)
+    value_hidden: tuple[int, ...] = param((64, 64), "value MLP hidden widths (reward and cost)", ge=1)
     activation: Literal["tanh", "relu"] = param("tanh", "hidden activation")
     log_std: Literal["independent", "learned"] = param("independent", "state-independent or learned log-std")
-    init_log_std: float = param(-0.5, "initial log-std of the policy")
-    gamma: float = param(0.99, "reward discount")
-    lam: float = param(0.95, "reward GAE lambda")
-    cost_gamma: float = param(0.99, "cost discount of the cost critic")
-    cost_lam: float = param(0.95, "cost GAE lambda")
-    value_lr: float = param(1e-3, "Adam learning rate of the value networks")
-    value_epochs: int = param(10, "passes over the batch per value update")
-    value_minibatch: int = param(64, "samples per value gradient step")
+    init_log_std: float = param(-0.5, "initial log-std of the policy", ge=-20, le=2)
+    gamma: float = param(0.99, "reward discount", ge=0, le=1)
+    lam: float = param(0.95, "reward GAE lambda", ge=0, le=1)
+    cost_gamma: float = param(0.99, "cost discount of the cost critic", ge=0, le=1)
+    cost_lam: float = param(0.95, "cost GAE lambda", ge=0, le=1)
+    value_lr: float = param(1e-3, "Adam learning rate of the value networks", gt=0)
+    value_epochs: int = param(10, "passes over the batch per value update", ge=1)
+    value_minibatch: int = param(64, "samples per value gradient step", ge=1)
     normalize_obs: bool = param(True, "running mean/std observation normalisation (saved with the policy)")
     normalize_advantages: bool = param(True, "standardise reward advantages (cost advantages are centred)")
-    threads: int = param(2, "torch threads")
+    threads: int = param(1, "torch intra-op threads (0: torch's own default); docs/results/threads.md", ge=0)
 
     def __post_init__(self) -> None:
-        if self.num_envs < 1 or self.steps_per_update < self.num_envs:
-            raise ValueError("num_envs must be >= 1 and steps_per_update >= num_envs")
+        validate(self)
+
+    def check(self) -> None:
+        if self.steps_per_update < max(2, self.num_envs):
+            raise ConfigError(
+                f"steps_per_update ({self.steps_per_update}) must be at least 2 and at least num_envs ({self.num_envs})"
+            )
 
 
 @dataclass
 class FirstOrderConfig(OnPolicyConfig):
     """Settings of the methods that step the policy with Adam over minibatch epochs (PPO, FOCOPS)."""
 
-    policy_lr: float = param(3e-4, "Adam learning rate of the policy")
-    epochs: int = param(10, "passes over the batch per update")
-    minibatch: int = param(64, "samples per policy gradient step")
-    max_grad_norm: float = param(0.5, "gradient-norm clip")
+    policy_lr: float = param(3e-4, "Adam learning rate of the policy", gt=0)
+    epochs: int = param(10, "passes over the batch per update", ge=1)
+    minibatch: int = param(64, "samples per policy gradient step", ge=1)
+    max_grad_norm: float = param(0.5, "gradient-norm clip", gt=0)
 
 
 def first_order_epochs(
@@ -112,7 +118,9 @@ class GaussianPolicy(nn.Module):
         if self.learned_std:
             mean, log_std = out[..., : self.act_dim], out[..., self.act_dim :].clamp(-20.0, 2.0)
         else:
-            mean, log_std = out, self.log_std.expand_as(out)
+            mean, log_std = out, self.log_std.clamp(-20.0, 2.0).expand_as(out)
+        if not bool(torch.isfinite(mean).all() & torch.isfinite(log_std).all()):
+            raise NonFiniteError("policy: its action mean or log-std is not finite (the update diverged)")
         return torch.distributions.Normal(mean, log_std.exp())
 
     def log_prob(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
@@ -127,7 +135,10 @@ class CategoricalPolicy(nn.Module):
         self.net = mlp([obs_dim, *cfg.policy_hidden, n_actions], cfg.activation)
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Categorical:
-        return torch.distributions.Categorical(logits=self.net(obs))
+        logits = self.net(obs)
+        if not bool(torch.isfinite(logits).all()):
+            raise NonFiniteError("policy: its logits are not finite (the update diverged)")
+        return torch.distributions.Categorical(logits=logits)
 
     def log_prob(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         return log_prob(self.distribution(obs), act)

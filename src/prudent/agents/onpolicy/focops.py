@@ -24,11 +24,11 @@ from prudent.config import param
 class FOCOPSConfig(FirstOrderConfig):
     """The FOCOPS paper's defaults (its Table 3); policy steps as `FirstOrderConfig`."""
 
-    temperature: float = param(1.5, "lambda, the temperature of the nonparametric target")
-    nu_init: float = param(0.0, "initial cost multiplier nu")
-    nu_lr: float = param(0.01, "step of nu on (J_c - limit)")
-    nu_max: float = param(2.0, "nu is clipped to [0, nu_max]")
-    delta: float = param(0.02, "per-state KL bound of the projection (and the early-stopping mean KL)")
+    temperature: float = param(1.5, "lambda, the temperature of the nonparametric target", gt=0)
+    nu_init: float = param(0.0, "initial cost multiplier nu", ge=0)
+    nu_lr: float = param(0.01, "step of nu on (J_c - limit)", ge=0)
+    nu_max: float = param(2.0, "nu is clipped to [0, nu_max]", ge=0)
+    delta: float = param(0.02, "per-state KL bound of the projection (and the early-stopping mean KL)", gt=0)
 
 
 def focops_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:

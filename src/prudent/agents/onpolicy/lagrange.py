@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from prudent.config import param
+from prudent.config import param, validate
 from prudent.safety.controllers import LagrangeMultiplier, PIDLagrangian
 
 
@@ -14,12 +14,15 @@ from prudent.safety.controllers import LagrangeMultiplier, PIDLagrangian
 class LagrangeConfig:
     """lambda >= 0, updated once per policy update from the mean real episode cost J_c."""
 
-    init: float = param(0.0, "initial multiplier")
-    lr: float = param(0.05, "gradient-ascent step on (J_c - limit)")
+    init: float = param(0.0, "initial multiplier", ge=0)
+    lr: float = param(0.05, "gradient-ascent step on (J_c - limit)", ge=0)
     pid: bool = param(False, "PID-Lagrangian (Stooke et al. 2020) instead of gradient ascent")
-    kp: float = param(0.1, "PID: proportional gain")
-    ki: float = param(0.01, "PID: integral gain")
-    kd: float = param(0.0, "PID: derivative gain")
+    kp: float = param(0.1, "PID: proportional gain", ge=0)
+    ki: float = param(0.01, "PID: integral gain", ge=0)
+    kd: float = param(0.0, "PID: derivative gain", ge=0)
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 def update_multiplier(agent, cfg: LagrangeConfig, batch: dict[str, torch.Tensor]) -> float:

@@ -14,9 +14,9 @@ from prudent.config import param
 
 @dataclass
 class PPOConfig(FirstOrderConfig):
-    clip: float = param(0.2, "ratio clip epsilon")
-    target_kl: float = param(0.02, "stop the epochs once the mean KL exceeds 1.5x this (0: never)")
-    entropy_coef: float = param(0.0, "entropy bonus")
+    clip: float = param(0.2, "ratio clip epsilon", gt=0)
+    target_kl: float = param(0.02, "stop the epochs once the mean KL exceeds 1.5x this (0: never)", ge=0)
+    entropy_coef: float = param(0.0, "entropy bonus", ge=0)
 
 
 @dataclass

@@ -23,11 +23,11 @@ from prudent.config import param
 
 @dataclass
 class TRPOConfig(OnPolicyConfig):
-    target_kl: float = param(0.01, "delta, the trust region's mean-KL bound")
-    cg_iterations: int = param(10, "conjugate-gradient steps")
-    cg_damping: float = param(0.1, "damping added to the Fisher matrix")
-    backtrack_steps: int = param(10, "line-search halvings at most")
-    backtrack_coef: float = param(0.8, "line-search step shrink factor")
+    target_kl: float = param(0.01, "delta, the trust region's mean-KL bound", gt=0)
+    cg_iterations: int = param(10, "conjugate-gradient steps", ge=1)
+    cg_damping: float = param(0.1, "damping added to the Fisher matrix", ge=0)
+    backtrack_steps: int = param(10, "line-search halvings at most", ge=1)
+    backtrack_coef: float = param(0.8, "line-search step shrink factor", gt=0, lt=1)
 
 
 @dataclass
