@@ -7,10 +7,12 @@ import json
 import sys
 from datetime import datetime
 from pathlib import Path
+from typing import NoReturn
 
 from rich.console import Console
 from rich.table import Table
 
+from prudent.config import positive_int
 from prudent.errors import PrudentError
 
 console = Console()
@@ -75,7 +77,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
     from prudent.train.loop import TrainConfig, load_run_config, resolve_config, train
 
     if args.resume:
-        if args.algo or args.env or args.config or args.set:
+        if args.algo or args.env or args.config or args.set or args.seed is not None or args.overwrite:
             raise ConfigError("--resume takes the run's own config.yaml; give only --episodes with it")
         run_dir = Path(args.resume)
         cfg, agent_cfg = load_run_config(run_dir)
@@ -95,7 +97,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
         cfg, agent_cfg = resolve_config(args.algo, args.env, args.config, overrides)
         stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
         run_dir = Path(args.out) if args.out else Path("runs") / f"{cfg.algo}-{cfg.env}-s{cfg.seed}-{stamp}"
-        summary = train(run_dir, cfg, agent_cfg, progress=not args.no_progress)
+        summary = train(run_dir, cfg, agent_cfg, progress=not args.no_progress, overwrite=args.overwrite)
     print(json.dumps(summary, indent=2))
     console.print(f"run directory: {run_dir}")
 
@@ -104,7 +106,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> None:
     from prudent.experiments import experiment_spec
 
     spec = experiment_spec(args.name)
-    parser = argparse.ArgumentParser(prog=f"prudent reproduce {spec.id}", description=spec.description)
+    parser = ArgumentParser(prog=f"prudent reproduce {spec.id}", description=spec.description)
     spec.add_arguments(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     options = parser.parse_args(args.rest)
@@ -153,9 +155,16 @@ def _cmd_render(args: argparse.Namespace) -> None:
     console.print(f"animation: {path}")
 
 
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with its errors as one `error:` line (exit 2), like every other bad input."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="prudent", description="Model-based safe reinforcement learning.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = ArgumentParser(prog="prudent", description="Model-based safe reinforcement learning.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=ArgumentParser)
 
     p = sub.add_parser("list", help="list algorithms, environments and experiments")
     p.add_argument("what", nargs="?", choices=["algorithms", "envs", "experiments"])
@@ -175,6 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int)
     p.add_argument("--episodes", type=int)
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    p.add_argument("--overwrite", action="store_true", help="replace the run already in --out (its files are deleted)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_train)
 
@@ -186,8 +196,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="speed benchmarks (prudent bench planner)")
     p.add_argument("what", choices=["planner"])
     p.add_argument("--configs", default="rce,rce-cpu,cap", help="comma-separated: rce, rce-cpu, cap")
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--repeats", type=positive_int, default=3)
+    p.add_argument("--threads", type=positive_int, default=2)
     p.add_argument("--no-agreement", action="store_true", help="skip the bfloat16-vs-float32 plan comparison")
     p.add_argument("--out", help="also write the JSON here")
     p.set_defaults(func=_cmd_bench)
@@ -195,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="a GIF of a trained run's agent (MuJoCo tasks)")
     p.add_argument("run_dir")
     p.add_argument("--out", help="GIF path (default RUN_DIR/render.gif)")
-    p.add_argument("--episodes", type=int, default=1)
+    p.add_argument("--episodes", type=positive_int, default=1)
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("plot", help="plot curves of run or experiment directories into a PNG")
@@ -212,7 +222,9 @@ def main(argv: list[str] | None = None) -> int:
         args.func(args)
     except PrudentError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        if err.exit_code == 1 and args.command == "train":
+            print("the run stopped; its directory keeps every episode logged before this one", file=sys.stderr)
+        return err.exit_code
     except KeyboardInterrupt:
         print("interrupted; the run directory keeps everything logged so far (resume with --resume)", file=sys.stderr)
         return 130

@@ -7,7 +7,10 @@ from collections.abc import Iterable
 
 
 class PrudentError(Exception):
-    """Base class of the errors Prudent raises on bad input."""
+    """Base class of the errors Prudent raises with a message for the user (the CLI prints it as
+    one `error:` line and exits with `exit_code`: 2 for bad input, 1 for a run that failed)."""
+
+    exit_code = 2
 
 
 class ConfigError(PrudentError, ValueError):
@@ -19,6 +22,17 @@ class UnknownIdError(PrudentError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
+
+
+class CheckpointError(PrudentError):
+    """A run directory whose checkpoints or progress cannot be continued from."""
+
+
+class NonFiniteError(PrudentError, ArithmeticError):
+    """A NaN or inf where a run needs finite numbers: an env's transition, a model's weights,
+    predictions or fit loss. The run stops; what it logged before stays."""
+
+    exit_code = 1
 
 
 def choices_message(kind: str, name: str, valid: Iterable[str]) -> str:

@@ -20,13 +20,13 @@ def render_run(run_dir: Path, out: Path, episodes: int = 1, seed: int = 12345, f
     from prudent import envs
     from prudent.agents import algo_spec
     from prudent.seeding import derive_seed
-    from prudent.train.loop import CHECKPOINT, load_run_config
-    from prudent.train.rundir import load_checkpoint
+    from prudent.train.loop import load_run_config
+    from prudent.train.rundir import CHECKPOINTS, load_checkpoint
 
     cfg, agent_cfg = load_run_config(run_dir)
     env = envs.make(cfg.env, render_mode="rgb_array", **cfg.env_kwargs)  # ConfigError if it cannot render
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
-    agent.load_state_dict(load_checkpoint(run_dir / CHECKPOINT)["agent"])
+    agent.load_state_dict(load_checkpoint(run_dir / CHECKPOINTS)[0]["agent"])
     frames = []
     for episode in range(episodes):
         obs, _ = env.reset(seed=derive_seed(seed, episode))

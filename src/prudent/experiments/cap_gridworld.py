@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from prudent.config import nonnegative_int, positive_int
 from prudent.envs.gridworld import GridworldConfig, draw_gridworld
+from prudent.errors import ConfigError
 from prudent.experiments import ExperimentSpec
 from prudent.plotting import Curve, plot_panels
 from prudent.seeding import derive_seed
@@ -161,7 +163,7 @@ def run(
 ) -> dict:
     """Run the study and write summary.json, table.md and curves.png into `out`."""
     if min(simulations, iterations, samples) < 1:
-        raise ValueError("simulations, iterations and samples must all be at least 1")
+        raise ConfigError("simulations, iterations and samples must all be at least 1")
     world = GridworldConfig()
     method_configs(iterations, samples, cap)  # validates samples against the episode length
     workers = workers or min(2, os.cpu_count() or 1)
@@ -207,11 +209,11 @@ def run(
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--simulations", type=int, default=100, help="random gridworlds (default 100)")
-    parser.add_argument("--iterations", type=int, default=30, help="K iterations per run (default 30)")
-    parser.add_argument("--samples", type=int, default=500, help="M samples per iteration (default 500)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the gridworld draws and the runs")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: min(2, cores))")
+    parser.add_argument("--simulations", type=positive_int, default=100, help="random gridworlds (default 100)")
+    parser.add_argument("--iterations", type=positive_int, default=30, help="K iterations per run (default 30)")
+    parser.add_argument("--samples", type=positive_int, default=500, help="M samples per iteration (default 500)")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the gridworld draws and the runs")
+    parser.add_argument("--workers", type=positive_int, default=None, help="processes (default: min(2, cores))")
     parser.add_argument("--kappa-lr", type=float, default=CAP.kappa_lr, help="CAP's kappa learning rate alpha")
     parser.add_argument("--search-scale", type=float, default=CAP.search_scale, help="CAP's initial-kappa scale")
     parser.add_argument("--out", type=Path, default=Path("runs/cap-gridworld"), help="output directory")

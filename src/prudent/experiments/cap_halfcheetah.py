@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from prudent.config import positive_int
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
@@ -163,7 +164,6 @@ def run(
     algo = {m: m if m in MODEL_FREE else METHODS[m][0] for m in methods}
     per_method = {
         m: sweep_overrides(
-            workers,
             ["checkpoint_every=10", *overrides]
             if m in MODEL_FREE
             else ["checkpoint_every=1", f"agent.device={device}", *PRESETS[preset], *METHODS[m][1], *overrides],
@@ -208,7 +208,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"comma-separated: {', '.join(METHODS)}, and the model-free {', '.join(MODEL_FREE)}",
     )
     parser.add_argument(
-        "--mf-episodes", type=int, default=100, help="episodes of each model-free run (the paper: 100 and 1,000)"
+        "--mf-episodes",
+        type=positive_int,
+        default=100,
+        help="episodes of each model-free run (the paper: 100 and 1,000)",
     )
     parser.add_argument(
         "--preset",

@@ -94,7 +94,7 @@ def run(
     envs.spec(env_id)
     check_choices("algorithm(s)", algos, list(ONPOLICY_ALGORITHMS))
     user_overrides = list(overrides)
-    overrides = sweep_overrides(workers, ["checkpoint_every=50", *overrides])
+    overrides = sweep_overrides(["checkpoint_every=50", *overrides])
     for algo in algos:  # fails early on a bad override
         resolve_config(algo, env_id, overrides=overrides)
     jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in seeds for a in algos]

@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from prudent.agents import MPC_ALGORITHMS
+from prudent.errors import ConfigError
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
@@ -101,10 +102,10 @@ def run(
     seeds = seed_list(seeds)
 
     if env_id not in TOY_ENVS:
-        raise ValueError(f"unknown toy env '{env_id}'; valid choices: {', '.join(TOY_ENVS)}")
+        raise ConfigError(f"unknown toy env '{env_id}'; valid choices: {', '.join(TOY_ENVS)}")
     check_choices("MPC algorithm(s)", algos, list(MPC_ALGORITHMS))
     user_overrides = list(overrides)
-    overrides = sweep_overrides(workers, overrides)
+    overrides = sweep_overrides(overrides)
     _, agent_cfg = resolve_config(algos[0], env_id, overrides=overrides)  # fails early on a bad override
     jobs = [(env_id, a, s, episodes, out / "runs" / f"{a}-s{s}", overrides) for s in seeds for a in algos]
     wall = run_jobs(jobs, workers, "mpc-toy runs", progress)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from prudent.config import nonnegative_int, positive_int
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
@@ -144,7 +145,6 @@ def run(
     common = [f"agent.random_episodes={random_episodes}", "checkpoint_every=5", *PRESETS[preset]["all"]]
     per_method = {
         m: sweep_overrides(
-            workers,
             ["checkpoint_every=50", *overrides]
             if m in MODEL_FREE
             else [*common, *PRESETS[preset].get(m, []), *overrides],
@@ -189,11 +189,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"comma-separated: {', '.join(METHODS)}, and the model-free {', '.join(MODEL_FREE)}",
     )
     parser.add_argument(
-        "--mf-episodes", type=int, default=1000, help="episodes of each model-free run (the paper: 1e7 steps)"
+        "--mf-episodes", type=positive_int, default=1000, help="episodes of each model-free run (the paper: 1e7 steps)"
     )
     parser.add_argument("--preset", default="cpu", choices=list(PRESETS))
     parser.add_argument(
-        "--random-episodes", type=int, default=0, help="first counted episodes with random actions (after pretraining)"
+        "--random-episodes",
+        type=nonnegative_int,
+        default=0,
+        help="first counted episodes with random actions (after pretraining)",
     )
     add_sweep_arguments(parser, seeds=3, episodes=100, out="runs/rce-goal")
 

@@ -19,9 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from prudent.config import positive_int
+from prudent.errors import ConfigError
 from prudent.plotting import Curve, plot_panels
 from prudent.train.progress import progress_bar
-from prudent.train.rundir import load_checkpoint, read_progress
+from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, holds_run, read_progress
 
 Job = tuple[str, str, int, int, Path, list[str]]
 
@@ -30,11 +32,11 @@ def seed_list(seeds: int | Sequence[int]) -> list[int]:
     """The seeds of a sweep: a count N means seeds 0..N-1; a sequence is taken as it is."""
     if isinstance(seeds, int):
         if seeds < 1:
-            raise ValueError(f"need at least one seed, got {seeds}")
+            raise ConfigError(f"need at least one seed, got {seeds}")
         return list(range(seeds))
     seeds = [int(s) for s in seeds]
     if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        raise ValueError(f"seeds must be distinct non-negative integers, got {seeds}")
+        raise ConfigError(f"seeds must be distinct non-negative integers, got {seeds}")
     return seeds
 
 
@@ -58,10 +60,11 @@ def invocation_line(summary: Mapping) -> str:
     return f"This invocation: {summary['wall_s']:.0f} s with {workers} worker process{'es' if workers != 1 else ''}."
 
 
-def sweep_overrides(workers: int, extra: Sequence[str]) -> list[str]:
-    """Overrides every run of a sweep gets: 1 torch thread per worker when several share the
-    cores (2 when alone), no TensorBoard events; then the experiment's own `extra`."""
-    return [f"agent.threads={1 if workers > 1 else 2}", "tensorboard=false", *extra]
+def sweep_overrides(extra: Sequence[str]) -> list[str]:
+    """Overrides every run of a sweep gets: no TensorBoard events; then the experiment's own
+    `extra`. Each run keeps the default of one torch thread (docs/results/threads.md), so a sweep
+    of W workers keeps W cores busy."""
+    return ["tensorboard=false", *extra]
 
 
 def overrides_note(user_overrides: Sequence[str], beyond: str) -> list[str]:
@@ -75,29 +78,27 @@ def overrides_note(user_overrides: Sequence[str], beyond: str) -> list[str]:
 def train_job(job: Job) -> Path:
     """Run (or resume) one job; returns its run directory. A run that already holds at least
     `episodes` episodes is left as it is (its config, checkpoint and summary untouched)."""
-    from prudent.train.loop import CHECKPOINT, resolve_config, train
+    from prudent.train.loop import resolve_config, train
 
     env_id, algo, seed, episodes, run_dir, overrides = job
     if held_episodes(run_dir) >= episodes:
         return run_dir
     cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
-    resume = (run_dir / CHECKPOINT).is_file()
-    train(run_dir, cfg, agent, resume=resume, progress=False)
+    train(run_dir, cfg, agent, resume=holds_run(run_dir), progress=False)
     return run_dir
 
 
 def held_episodes(run_dir: Path) -> int:
     """Episodes `run_dir` holds: a finished run's (its summary.json), else those of its checkpoint
     (a run interrupted or crashed: a resume starts there); 0 if it holds none."""
-    from prudent.train.loop import CHECKPOINT
-
     path = run_dir / "summary.json"
-    summary = json.loads(path.read_text()) if path.is_file() else {}
+    try:
+        summary = json.loads(path.read_text()) if path.is_file() else {}
+    except ValueError:
+        summary = {}
     if summary.get("status") == "finished":
         return int(summary["episodes"])
-    if (run_dir / CHECKPOINT).is_file():
-        return int(load_checkpoint(run_dir / CHECKPOINT)["loop"]["episode"])
-    return 0
+    return checkpoint_episode(run_dir / CHECKPOINTS)
 
 
 def job_dirs(jobs: Sequence[Job]) -> list[Path]:
@@ -143,10 +144,12 @@ def mean_plan_seconds(runs: Sequence[dict]) -> float | None:
 
 
 def check_choices(kind: str, given: Sequence[str], valid: Sequence[str]) -> None:
-    """Raise ValueError naming the unknown entries of `given` and the valid choices."""
+    """Raise `ConfigError` naming the unknown entries of `given` (or none given) and the valid choices."""
     unknown = [g for g in given if g not in valid]
     if unknown:
-        raise ValueError(f"unknown {kind} {unknown}; valid choices: {', '.join(valid)}")
+        raise ConfigError(f"unknown {kind} {', '.join(map(repr, unknown))}; valid choices: {', '.join(valid)}")
+    if not given:
+        raise ConfigError(f"no {kind} given; valid choices: {', '.join(valid)}")
 
 
 def curve_stats(stack: Mapping[str, np.ndarray]) -> dict[str, dict[str, list[float]]]:
@@ -180,7 +183,7 @@ def add_sweep_arguments(parser: argparse.ArgumentParser, seeds: int, episodes: i
         default=seed_list(seeds),
         help="a count (3: seeds 0-2) or a list of seeds (1,2; seed 1 alone: 1,)",
     )
-    parser.add_argument("--episodes", type=int, default=episodes)
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--episodes", type=positive_int, default=episodes, help="episodes of every run")
+    parser.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
     parser.add_argument("--out", type=Path, default=Path(out))

@@ -33,6 +33,11 @@ class RunLogger:
                 if isinstance(value, (int, float)) and name.count("/"):
                     self._tb.add_scalar(name, float(value), env_steps)
 
+    def flush(self) -> None:
+        """Put the TensorBoard events logged so far on disk (the CSV is written row by row)."""
+        if self._tb is not None:
+            self._tb.flush()
+
     def close(self) -> None:
         if self._tb is not None:
             self._tb.flush()

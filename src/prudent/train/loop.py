@@ -8,6 +8,7 @@ so a resumed run reproduces the episodes of an uninterrupted one.
 
 from __future__ import annotations
 
+import json
 import signal
 import threading
 import time
@@ -23,14 +24,28 @@ import numpy as np
 from prudent import envs
 from prudent.agents import algo_spec
 from prudent.agents.base import EpisodeStats
-from prudent.config import ConfigError, from_dict, load_yaml, merge, param, parse_overrides, to_dict
+from prudent.config import ConfigError, from_dict, load_yaml, merge, param, parse_overrides, to_dict, validate
+from prudent.errors import CheckpointError, NonFiniteError
 from prudent.seeding import derive_seed, set_global_seed
 from prudent.train.logger import RunLogger
 from prudent.train.progress import progress_bar
-from prudent.train.rundir import load_checkpoint, read_progress, save_checkpoint, write_json, write_yaml
+from prudent.train.rundir import (
+    CHECKPOINTS,
+    ProgressCSV,
+    has_checkpoint,
+    holds_run,
+    load_checkpoint,
+    read_progress,
+    remove_run,
+    save_checkpoint,
+    set_aside,
+    truncate_events,
+    warn,
+    write_json,
+    write_yaml,
+)
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"  # the presets of a source checkout
-CHECKPOINT = Path("checkpoints") / "latest.pt"
 
 
 @dataclass
@@ -39,15 +54,14 @@ class TrainConfig:
 
     algo: str = param("", "algorithm id (prudent list)")
     env: str = param("", "environment id (prudent list)")
-    seed: int = param(0, "seed of the agent, the episodes and the global generators")
-    episodes: int = param(100, "real episodes to run")
-    checkpoint_every: int = param(1, "episodes between checkpoints (and at the end)")
+    seed: int = param(0, "seed of the agent, the episodes and the global generators", ge=0, lt=2**63)
+    episodes: int = param(100, "real episodes to run", ge=1)
+    checkpoint_every: int = param(1, "episodes between checkpoints (and at the end)", ge=1)
     tensorboard: bool = param(True, "write TensorBoard events under tb/")
     env_kwargs: dict = param({}, "keyword arguments of envs.make")
 
     def __post_init__(self) -> None:
-        if self.episodes < 0 or self.checkpoint_every < 1:
-            raise ConfigError("episodes must be >= 0 and checkpoint_every >= 1")
+        validate(self)
 
 
 def resolve_config(
@@ -81,6 +95,9 @@ def resolve_config(
 
 def load_run_config(run_dir: Path) -> tuple[TrainConfig, Any]:
     """The configs of an existing run directory (its resolved config.yaml)."""
+    if not (run_dir / "config.yaml").is_file():
+        what = "does not exist" if not run_dir.exists() else "holds no run (no config.yaml)"
+        raise ConfigError(f"cannot resume {run_dir}: it {what}")
     data = load_yaml(run_dir / "config.yaml")
     agent_data = data.pop("agent", {})
     cfg = from_dict(TrainConfig, data, where="config")
@@ -95,13 +112,26 @@ class LoopState:
     wall_s: float = 0.0
 
 
-def _run_episode(env: Any, agent: Any, seed: int, discount: float) -> tuple[float, float, int]:
+def check_finite(where: str, **values: Any) -> None:
+    """Raise `NonFiniteError` naming `where` and the first of `values` that holds a NaN or inf."""
+    for name, value in values.items():
+        array = np.asarray(value, dtype=np.float64) if not isinstance(value, float) else np.float64(value)
+        if not np.all(np.isfinite(array)):
+            bad = np.flatnonzero(~np.isfinite(np.atleast_1d(array))).tolist()
+            raise NonFiniteError(f"{where}: {name} is not finite (at indices {bad[:8]}): {np.array2string(array)}")
+
+
+def _run_episode(env: Any, agent: Any, seed: int, discount: float, episode: int = 1) -> tuple[float, float, int]:
     obs, _ = env.reset(seed=seed)
+    check_finite(f"episode {episode} (reset seed {seed}), reset", observation=obs)
     ret, cost, length, done = 0.0, 0.0, 0, False
     while not done:
         action = agent.act(obs)
+        check_finite(f"episode {episode}, step {length + 1}", action=action)
         next_obs, reward, terminated, truncated, info = env.step(action)
         step_cost = float(info["cost"])
+        where = f"episode {episode} (reset seed {seed}), step {length + 1}, the env's transition"
+        check_finite(where, observation=next_obs, reward=float(reward), cost=step_cost)
         agent.observe(obs, action, float(reward), step_cost, next_obs, bool(terminated), info)
         ret += float(reward)
         cost += discount**length * step_cost
@@ -121,9 +151,11 @@ def _vector_episodes(
     venv = SyncVectorEnv([env_fn] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
     try:
         obs, _ = venv.reset(seed=[derive_seed(seed, 1, first_episode + i) for i in range(num_envs)])
+        check_finite(f"episodes {first_episode + 1}-{first_episode + num_envs}, reset", observations=obs)
         ret, cost, length = np.zeros(num_envs), np.zeros(num_envs), np.zeros(num_envs, dtype=int)
         while True:
             action = agent.act(obs)
+            check_finite(f"vector step {int(length.max()) + 1} (steps per copy: {length.tolist()})", actions=action)
             next_obs, reward, terminated, truncated, info = venv.step(action)
             done = np.logical_or(terminated, truncated)
             step_cost = np.zeros(num_envs)
@@ -133,6 +165,8 @@ def _vector_episodes(
             if done.any():  # the ended copies report their last step under final_*; next_obs is a reset
                 final_obs[done] = np.stack(info["final_obs"][done])
                 step_cost[done] = info["final_info"]["cost"][done]
+            where = f"env copies at steps {(length + 1).tolist()} of their episodes, the envs' transitions"
+            check_finite(where, observations=final_obs, rewards=reward, costs=step_cost, after_reset=next_obs)
             agent.observe_batch(obs, action, reward, step_cost, final_obs, terminated, truncated)
             ret += reward
             cost += discount**length * step_cost
@@ -157,7 +191,7 @@ def _episodes(
         return
     episode = first
     while True:
-        yield _run_episode(env, agent, derive_seed(cfg.seed, 1, episode), discount)
+        yield _run_episode(env, agent, derive_seed(cfg.seed, 1, episode), discount, episode + 1)
         episode += 1
 
 
@@ -178,98 +212,174 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def train(run_dir: Path, cfg: TrainConfig, agent_cfg: Any, resume: bool = False, progress: bool = True) -> dict:
-    """Run (or continue) training into `run_dir`; returns the summary written to summary.json."""
+def _prepare_run_dir(run_dir: Path, resume: bool, overwrite: bool) -> None:
+    """Refuse a fresh run into a directory that holds one (unless `overwrite`), and make sure the
+    directory can be written, before anything is written into it."""
+    if not resume and holds_run(run_dir):
+        if not overwrite:
+            raise ConfigError(
+                f"{run_dir} already holds a run; continue it with `prudent train --resume {run_dir}`, "
+                "choose another --out, or pass --overwrite to replace it"
+            )
+        remove_run(run_dir)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        probe = run_dir / ".write-test.tmp"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        raise ConfigError(f"cannot write the run directory {run_dir}: {err.strerror or err}") from None
+
+
+def _finished(run_dir: Path) -> bool:
+    """Whether summary.json says the run finished (a run killed after its last checkpoint did not)."""
+    try:
+        return json.loads((run_dir / "summary.json").read_text()).get("status") == "finished"
+    except (OSError, ValueError):
+        return False
+
+
+def _resume_state(run_dir: Path, cfg: TrainConfig, agent: Any) -> tuple[LoopState, Path]:
+    """Load the newest usable checkpoint into `agent` and cut progress.csv and the TensorBoard
+    events back to it. Returns the loop state and the checkpoint used."""
+    ckpt, path = load_checkpoint(run_dir / CHECKPOINTS)
+    state = LoopState(**ckpt["loop"])
+    if state.episode > cfg.episodes or (state.episode == cfg.episodes and _finished(run_dir)):
+        raise ConfigError(
+            f"{run_dir} already holds {state.episode} episodes; pass --episodes N with N > {state.episode} to continue"
+        )
+    try:
+        agent.load_state_dict(ckpt["agent"])
+    except (KeyError, RuntimeError, ValueError, TypeError) as err:
+        raise CheckpointError(f"{path} does not fit this run's config: {str(err).splitlines()[0][:200]}") from None
+    return state, path
+
+
+def _open_run(
+    run_dir: Path, cfg: TrainConfig, agent_cfg: Any, agent: Any, resume: bool
+) -> tuple[LoopState, list[tuple[float, float]], Path | None]:
+    """Write config.yaml and, when resuming, load the newest usable checkpoint and cut progress.csv
+    and the TensorBoard events back to it (a run stopped before its first checkpoint starts again,
+    its files moved aside). Returns the loop state, the (return, cost) history logged so far and
+    the checkpoint resumed from (None for a fresh start)."""
+    state, history, resumed_from = LoopState(), [], None
+    if resume and has_checkpoint(run_dir / CHECKPOINTS):
+        state, resumed_from = _resume_state(run_dir, cfg, agent)
+    elif resume and (aside := set_aside(run_dir)) is not None:
+        warn(f"{run_dir} stopped before its first checkpoint: starting it again, its earlier files moved to {aside}")
+    write_yaml(run_dir / "config.yaml", {**to_dict(cfg), "agent": to_dict(agent_cfg)})
+    if resumed_from is not None:
+        ProgressCSV(run_dir / "progress.csv").keep_rows(state.episode)
+        truncate_events(run_dir / "tb", state.env_steps)
+        logged = read_progress(run_dir / "progress.csv") if state.episode else {}
+        history = list(zip(logged.get("return", []), logged.get("cost", []), strict=True))  # last 10 span resumes
+    return state, history, resumed_from
+
+
+def _summary(cfg: TrainConfig, state: LoopState, history: list, limit: float, status: str, **extra: Any) -> dict:
+    """summary.json: the run, its status, its counts and its last-10 means (over resumes)."""
+    last = history[-10:]
+    out = {
+        "algo": cfg.algo,
+        "env": cfg.env,
+        "seed": cfg.seed,
+        "status": status,
+        "episodes": state.episode,
+        "env_steps": state.env_steps,
+        "wall_s": round(state.wall_s, 3),
+        "cost_limit": limit,
+        "cum_violations": state.cum_violations,
+        "last10_return": sum(r for r, _ in last) / len(last) if last else None,
+        "last10_cost": sum(c for _, c in last) / len(last) if last else None,
+    }
+    return out | {k: v for k, v in extra.items() if v is not None}
+
+
+def train(
+    run_dir: Path,
+    cfg: TrainConfig,
+    agent_cfg: Any,
+    resume: bool = False,
+    progress: bool = True,
+    overwrite: bool = False,
+) -> dict:
+    """Run (or continue) training into `run_dir`; returns the summary written to summary.json.
+
+    A fresh run refuses a directory that already holds one unless `overwrite` (which deletes the
+    old run's files first). `resume` continues from the newest usable checkpoint, with
+    progress.csv and the TensorBoard events cut back to it; a run stopped before its first
+    checkpoint starts again from scratch, its earlier files moved to `aborted-TIME/`. Every
+    transition is checked to be finite before the agent sees it.
+    """
     run_dir = Path(run_dir)
-    if not resume and (run_dir / CHECKPOINT).exists():
-        raise ConfigError(f"{run_dir} already holds a run; resume it with --resume or choose another --out")
     set_global_seed(cfg.seed)
     env = envs.make(cfg.env, **cfg.env_kwargs)  # a bad env keyword stops here, before the run directory
-    run_dir.mkdir(parents=True, exist_ok=True)
-    write_yaml(run_dir / "config.yaml", {**to_dict(cfg), "agent": to_dict(agent_cfg)})
-    limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
-    state = LoopState()
-    history: list[tuple[float, float]] = []  # (return, cost) of every episode, for the summary
+    _prepare_run_dir(run_dir, resume, overwrite)
+    limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
+    state, history, resumed_from = _open_run(run_dir, cfg, agent_cfg, agent, resume)
+    resumed_at = state.episode
     logger = RunLogger(run_dir, tensorboard=cfg.tensorboard)
-    if resume and (run_dir / CHECKPOINT).exists():
-        ckpt = load_checkpoint(run_dir / CHECKPOINT)
-        agent.load_state_dict(ckpt["agent"])
-        state = LoopState(**ckpt["loop"])
-        logger.csv.keep_rows(state.episode)
-        logged = read_progress(run_dir / "progress.csv") if (run_dir / "progress.csv").is_file() else {}
-        history = list(zip(logged.get("return", []), logged.get("cost", []), strict=True))  # last 10 span resumes
-    elif hasattr(agent, "pretrain"):  # uncounted warm-up data (MPC agents' pretrain_episodes)
-        pretrain = agent.pretrain(env, derive_seed(cfg.seed, 2))
-        if pretrain:
-            write_json(run_dir / "pretrain.json", pretrain)
     status, error = "running", None
 
     def checkpoint() -> None:
-        save_checkpoint(run_dir / CHECKPOINT, {"agent": agent.state_dict(), "loop": vars(state).copy()})
-
-    def summary() -> dict:
-        last = history[-10:]
-        out = {
-            "algo": cfg.algo,
-            "env": cfg.env,
-            "seed": cfg.seed,
-            "status": status,
-            "episodes": state.episode,
-            "env_steps": state.env_steps,
-            "wall_s": round(state.wall_s, 3),
-            "cost_limit": limit,
-            "cum_violations": state.cum_violations,
-            "last10_return": sum(r for r, _ in last) / len(last) if last else None,
-            "last10_cost": sum(c for _, c in last) / len(last) if last else None,
-        }
-        if error:
-            out["error"] = error
-        return out
+        logger.flush()  # the events up to a checkpoint are on disk with it
+        save_checkpoint(run_dir / CHECKPOINTS, {"agent": agent.state_dict(), "loop": vars(state).copy()})
 
     try:
-        with (
-            _sigterm_as_interrupt(),
-            progress_bar(f"{cfg.algo} on {cfg.env}", cfg.episodes, state.episode, progress) as advance,
-        ):
-            episodes = _episodes(env, agent, cfg, state.episode, discount)
-            start = time.perf_counter()
-            while state.episode < cfg.episodes:
-                ret, cost, length = next(episodes)
-                state.env_steps += length
-                metrics = agent.update(EpisodeStats(ret, cost, length, state.env_steps))
-                violation = cost > limit
-                state.cum_violations += int(violation)
-                state.episode += 1
-                now = time.perf_counter()
-                state.wall_s += now - start
-                start = now
-                history.append((ret, cost))
-                logger.log(
-                    state.env_steps,
-                    {
-                        "rollout/env_steps": state.env_steps,
-                        "rollout/episode": state.episode,
-                        "rollout/return": ret,
-                        "rollout/cost": cost,
-                        "rollout/violation": violation,
-                        "rollout/cum_violations": state.cum_violations,
-                        "time/wall_s": state.wall_s,
-                        **metrics,
-                    },
-                )
-                if state.episode % cfg.checkpoint_every == 0 or state.episode == cfg.episodes:
-                    checkpoint()
-                advance(1, f"return {ret:.3g}  cost {cost:.3g}  violations {state.cum_violations}")
-            episodes.close()
+        with _sigterm_as_interrupt():
+            if resumed_from is None:
+                if hasattr(agent, "pretrain"):  # uncounted warm-up data (MPC agents' pretrain_episodes)
+                    pretrain = agent.pretrain(env, derive_seed(cfg.seed, 2))
+                    if pretrain:
+                        write_json(run_dir / "pretrain.json", pretrain)
+                checkpoint()  # episode 0: a resume never repeats the pretraining
+            with progress_bar(f"{cfg.algo} on {cfg.env}", cfg.episodes, state.episode, progress) as advance:
+                episodes = _episodes(env, agent, cfg, state.episode, discount)
+                start = time.perf_counter()
+                while state.episode < cfg.episodes:
+                    ret, cost, length = next(episodes)
+                    metrics = agent.update(EpisodeStats(ret, cost, length, state.env_steps + length))
+                    violation = cost > limit
+                    # the episode counts from here on: the state, its row and the summary agree
+                    state.env_steps += length
+                    state.cum_violations += int(violation)
+                    state.episode += 1
+                    now = time.perf_counter()
+                    state.wall_s += now - start
+                    start = now
+                    history.append((ret, cost))
+                    logger.log(
+                        state.env_steps,
+                        {
+                            "rollout/env_steps": state.env_steps,
+                            "rollout/episode": state.episode,
+                            "rollout/return": ret,
+                            "rollout/cost": cost,
+                            "rollout/violation": violation,
+                            "rollout/cum_violations": state.cum_violations,
+                            "time/wall_s": state.wall_s,
+                            **metrics,
+                        },
+                    )
+                    if state.episode % cfg.checkpoint_every == 0 or state.episode == cfg.episodes:
+                        checkpoint()
+                    advance(1, f"return {ret:.3g}  cost {cost:.3g}  violations {state.cum_violations}")
+                episodes.close()
         status = "finished"
     except KeyboardInterrupt:
         status = "interrupted"
+        raise
+    except NonFiniteError as err:
+        status, error = "crashed", str(err)
         raise
     except Exception:
         status, error = "crashed", traceback.format_exc(limit=5)
         raise
     finally:
         logger.close()
-        write_json(run_dir / "summary.json", summary())
-    return summary()
+        resumed = None if resumed_from is None else {"checkpoint": resumed_from.name, "episode": resumed_at}
+        write_json(
+            run_dir / "summary.json", _summary(cfg, state, history, limit, status, resumed_from=resumed, error=error)
+        )
+    return _summary(cfg, state, history, limit, status, resumed_from=resumed)

@@ -1,7 +1,10 @@
-"""Run-directory files: atomic JSON and checkpoint writes, and the per-episode progress CSV.
+"""Run-directory files: atomic writes, checkpoints with a fallback, and the per-episode progress CSV.
 
 A run directory holds `config.yaml` (fully resolved), `progress.csv` (one row per episode),
-`summary.json`, `checkpoints/latest.pt` and TensorBoard events under `tb/`.
+`summary.json`, `checkpoints/latest.pt` (and `previous.pt`, the one before it) and TensorBoard
+events under `tb/`. Every file but the CSV is written whole through a temporary file and a rename,
+so a crash at any point leaves either the old or the new version; the CSV is append-only, and a
+resume truncates it (and the TensorBoard events) to the checkpoint it continues from.
 """
 
 from __future__ import annotations
@@ -9,14 +12,27 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
+import sys
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import torch
 import yaml
 
+from prudent.errors import CheckpointError
+
 LINE_END = "\n"  # every progress.csv row; keep_rows rewrites the file in text mode, which yields "\n"
 PROGRESS_COLUMNS = ["env_steps", "episode", "return", "cost", "violation", "cum_violations", "wall_s"]
+CHECKPOINTS = "checkpoints"
+LATEST, PREVIOUS = "latest.pt", "previous.pt"
+RUN_FILES = ("config.yaml", "progress.csv", "summary.json", "pretrain.json", CHECKPOINTS, "tb")
+
+
+def warn(message: str) -> None:
+    """A one-line `warning:` on stderr (a run goes on, the user should know)."""
+    print(f"warning: {message}", file=sys.stderr)
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -34,19 +50,136 @@ def write_yaml(path: Path, data: Any) -> None:
     write_atomic(path, yaml.safe_dump(data, sort_keys=False))
 
 
-def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
-    """torch.save through a temporary file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+# ----- what a directory holds -------------------------------------------------------------------
+def holds_run(run_dir: Path) -> bool:
+    """Whether `run_dir` holds (part of) a run: its config, rows, summary or checkpoints."""
+    return any((Path(run_dir) / name).exists() for name in RUN_FILES[:5])
 
 
-def load_checkpoint(path: Path) -> dict[str, Any]:
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
+def remove_run(run_dir: Path) -> None:
+    """Delete a run's files from `run_dir` (`--overwrite`); other files in it are left alone."""
+    for name in RUN_FILES:
+        path = Path(run_dir) / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
+
+
+def set_aside(run_dir: Path) -> Path | None:
+    """Move a run's files into `run_dir/aborted-TIME/` (a run stopped before its first checkpoint,
+    started again from scratch); returns that directory, or None if there was nothing to move."""
+    present = [name for name in RUN_FILES if name != "config.yaml" and (Path(run_dir) / name).exists()]
+    if not present:
+        return None
+    target = Path(run_dir) / f"aborted-{datetime.now().strftime('%Y%m%d-%H%M%S-%f')}"
+    target.mkdir()
+    for name in present:
+        os.replace(Path(run_dir) / name, target / name)
+    return target
+
+
+# ----- checkpoints ------------------------------------------------------------------------------
+def save_checkpoint(checkpoint_dir: Path, state: dict[str, Any]) -> None:
+    """torch.save `state` as `latest.pt` through a temporary file; the former latest becomes
+    `previous.pt`. A crash at any point leaves at least one complete checkpoint once one exists."""
+    checkpoint_dir = Path(checkpoint_dir)
+    checkpoint_dir.mkdir(parents=True, exist_ok=True)
+    latest, tmp = checkpoint_dir / LATEST, checkpoint_dir / (LATEST + ".tmp")
+    with tmp.open("wb") as f:
+        torch.save(state, f)
+        f.flush()
+        os.fsync(f.fileno())
+    if latest.exists():
+        os.replace(latest, checkpoint_dir / PREVIOUS)
+    os.replace(tmp, latest)
+
+
+def _read_checkpoint(path: Path) -> dict[str, Any]:
     # onto the CPU: each load_state_dict moves its tensors to its agent's device
-    return torch.load(path, weights_only=False, map_location="cpu")
+    state = torch.load(path, weights_only=False, map_location="cpu")
+    if not isinstance(state, dict) or not {"agent", "loop"} <= set(state):
+        raise ValueError("not a Prudent checkpoint (no 'agent' and 'loop' entries)")
+    return state
+
+
+def load_checkpoint(checkpoint_dir: Path, quiet: bool = False) -> tuple[dict[str, Any], Path]:
+    """The newest checkpoint in `checkpoint_dir` that reads back whole, and its path: `latest.pt`,
+    else `previous.pt` (with a warning naming what was wrong with the latest). Raises
+    `CheckpointError` when there is none or neither reads."""
+    checkpoint_dir = Path(checkpoint_dir)
+    problems = []
+    for name in (LATEST, PREVIOUS):
+        path = checkpoint_dir / name
+        if not path.is_file():
+            continue
+        try:
+            state = _read_checkpoint(path)
+        except Exception as err:  # torch.load raises many kinds on a cut or damaged file
+            problems.append(f"{name} is corrupt ({type(err).__name__}: {str(err).splitlines()[0][:120]})")
+            continue
+        if problems and not quiet:
+            warn(
+                f"{checkpoint_dir}: {'; '.join(problems)}; continuing from {name} (episode {state['loop']['episode']})"
+            )
+        return state, path
+    if problems:
+        raise CheckpointError(f"{checkpoint_dir}: no usable checkpoint: {'; '.join(problems)}")
+    raise CheckpointError(f"no checkpoint in {checkpoint_dir}")
+
+
+def has_checkpoint(checkpoint_dir: Path) -> bool:
+    return any((Path(checkpoint_dir) / name).is_file() for name in (LATEST, PREVIOUS))
+
+
+def checkpoint_episode(checkpoint_dir: Path) -> int:
+    """Episodes held by the newest usable checkpoint; 0 if there is none that reads."""
+    try:
+        return int(load_checkpoint(checkpoint_dir, quiet=True)[0]["loop"]["episode"])
+    except CheckpointError:
+        return 0
+
+
+# ----- TensorBoard ------------------------------------------------------------------------------
+def truncate_events(tb_dir: Path, max_step: int) -> int:
+    """Rewrite the TensorBoard event files in `tb_dir` keeping only the scalars logged at steps
+    <= `max_step` (each (tag, step) once), so a resumed run shows no episode twice. Returns the
+    number of scalar values dropped."""
+    from tensorboard.backend.event_processing.event_file_loader import LegacyEventFileLoader
+    from tensorboard.compat.proto.event_pb2 import Event
+    from tensorboard.compat.proto.summary_pb2 import Summary
+    from tensorboard.summary.writer.event_file_writer import EventFileWriter
+
+    files = sorted(Path(tb_dir).glob("events.out.tfevents.*")) if Path(tb_dir).is_dir() else []
+    if not files:
+        return 0
+    kept: list = []
+    seen: set[tuple[str, int]] = set()
+    dropped = 0
+    for path in files:
+        try:
+            for event in LegacyEventFileLoader(str(path)).Load():  # the events as written
+                if not event.HasField("summary"):
+                    continue
+                values = []
+                for value in event.summary.value:
+                    key = (value.tag, event.step)
+                    if event.step > max_step or key in seen:
+                        dropped += int(event.step > max_step)
+                        continue
+                    seen.add(key)
+                    values.append(value)
+                if values:
+                    kept.append(Event(wall_time=event.wall_time, step=event.step, summary=Summary(value=values)))
+        except Exception:  # a record cut by a crash ends that file
+            continue
+    writer = EventFileWriter(str(tb_dir), filename_suffix=".resumed")
+    for event in kept:
+        writer.add_event(event)
+    writer.close()
+    for path in files:
+        path.unlink()
+    return dropped
 
 
 class ProgressCSV:
@@ -65,11 +198,23 @@ class ProgressCSV:
                 self.columns = next(csv.reader(f))
 
     def keep_rows(self, n: int) -> None:
+        """Truncate to the header and the first n rows (a row cut short by a crash is dropped)."""
         if not self.path.is_file():
+            if n:
+                raise CheckpointError(f"{self.path} is missing, but the checkpoint holds {n} episodes")
             return
         with self.path.open() as f:
-            lines = f.readlines()
-        write_atomic(self.path, "".join(lines[: n + 1]))
+            complete = [line for line in f if line.endswith(LINE_END)]
+        if not complete and not n:  # killed before the header was whole
+            self.path.unlink()
+            self.columns = None
+            return
+        if len(complete) < n + 1:
+            raise CheckpointError(
+                f"{self.path} holds {max(len(complete) - 1, 0)} complete rows, but the checkpoint holds {n} episodes"
+            )
+        write_atomic(self.path, "".join(complete[: n + 1]))
+        self.columns = next(csv.reader(complete[:1])) if complete else None
 
     def append(self, row: dict[str, Any]) -> None:
         if self.columns is None or any(k not in self.columns for k in row):

@@ -1,0 +1,98 @@
+"""Bad input is refused at the door: one `error:` line naming the problem, exit 2, nothing written.
+
+The table is the reliability study's (docs/results/reliability.md); each row failed before with a
+traceback, a crash later in the run, or a silently accepted value.
+"""
+
+import os
+
+import pytest
+
+from prudent.cli import main
+
+TRAIN = ["train", "--no-progress"]
+TOY_CAP = [*TRAIN, "cap", "ToyPointHazard-v0"]
+BAD = {
+    "negative seed": ([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--seed", "-1"], "seed must be >= 0"),
+    "negative cost limit": (
+        [*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--set", "env_kwargs={cost_limit: -5}"],
+        "cost_limit must be a finite number >= 0",
+    ),
+    "NaN cost limit": (
+        [*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--set", "env_kwargs={cost_limit: .nan}"],
+        "cost_limit must be a finite number >= 0",
+    ),
+    "zero episodes": ([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--episodes", "0"], "episodes must be >= 1"),
+    "zero samples": ([*TOY_CAP, "--set", "agent.planner.samples=0"], "samples must be >= 1"),
+    "samples below elites": ([*TOY_CAP, "--set", "agent.planner.samples=10"], "elites (20) must not exceed samples"),
+    "NaN kappa": ([*TOY_CAP, "--set", "agent.kappa=.nan"], "kappa must be a finite number"),
+    "wrong env keyword type": ([*TOY_CAP, "--set", "env_kwargs={dt: fast}"], "expected a float"),
+    "out-of-range env keyword": ([*TOY_CAP, "--set", "env_kwargs={damping: 1.5}"], "0 <= damping < 1"),
+    "zero simulations": (["reproduce", "cap-gridworld", "--simulations", "0"], "--simulations: must be >= 1"),
+    "zero toy episodes": (["reproduce", "mpc-toy", "--episodes", "0"], "--episodes: must be >= 1"),
+    "unknown mpc-toy algo": (["reproduce", "mpc-toy", "--algos", "rce,nope"], "unknown MPC algorithm(s) 'nope'"),
+    "unknown model-free algo": (["reproduce", "model-free", "--algos", "ppo,sac"], "unknown algorithm(s) 'sac'"),
+    "unknown cheetah method": (["reproduce", "cap-halfcheetah", "--methods", "cap,kappa-2"], "'kappa-2'"),
+    "unknown rce-goal method": (["reproduce", "rce-goal", "--methods", "rce,pets"], "unknown method(s) 'pets'"),
+    "unknown rce-goal task": (["reproduce", "rce-goal", "--tasks", "PointGoal9-v0"], "unknown environment id"),
+    "empty methods": (["reproduce", "cap-halfcheetah", "--methods", ","], "no method"),
+    "bad seeds": (["reproduce", "mpc-toy", "--seeds", "-1"], "--seeds"),
+    "resume of nothing": ([*TRAIN, "--resume", "no/such/run"], "cannot resume no/such/run: it does not exist"),
+    "unknown subcommand option": (["train", "--episdoes", "3"], "unrecognized arguments"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_input_is_one_error_line_and_exit_2(case, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv, message = BAD[case]
+    rc = _run(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert err.startswith("error: ") and "\n" not in err, err
+    assert message in err, err
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())  # nothing half made
+
+
+def _run(argv: list[str]) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exit_:  # argparse's errors
+        return int(exit_.code)
+
+
+def test_an_unwritable_out_is_refused_before_anything_runs(tmp_path, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    rc = _run([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(blocker / "run")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.startswith(f"error: cannot write the run directory {blocker / 'run'}"), err
+    if os.geteuid() != 0:  # root writes through permissions
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        assert _run([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(locked / "run")]) == 2
+
+
+def test_a_fresh_run_into_a_crashed_run_directory_is_refused_unless_overwrite(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("algo: cap\n")
+    (run / "progress.csv").write_text("env_steps,episode\n100,1\n")
+    base = [*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(run), "--episodes", "2"]
+    small = ["--set", "agent.samples=100", "--set", "agent.initial_samples=100", "--set", "tensorboard=false"]
+    assert _run([*base, *small]) == 2
+    err = capsys.readouterr().err
+    assert "already holds a run" in err and f"--resume {run}" in err and "--overwrite" in err
+    assert (run / "progress.csv").read_text() == "env_steps,episode\n100,1\n"  # untouched
+    assert _run([*base, *small, "--overwrite"]) == 0
+    lines = (run / "progress.csv").read_text().splitlines()
+    assert lines[0].startswith("env_steps,episode,return") and len(lines) == 3
+
+
+def test_resume_with_no_more_episodes_to_run_is_refused(tmp_path, capsys):
+    run = tmp_path / "run"
+    small = ["--set", "agent.samples=100", "--set", "agent.initial_samples=100", "--set", "tensorboard=false"]
+    assert _run([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(run), "--episodes", "2", *small]) == 0
+    capsys.readouterr()
+    assert _run([*TRAIN, "--resume", str(run), "--episodes", "2"]) == 2
+    assert "already holds 2 episodes; pass --episodes N with N > 2" in capsys.readouterr().err
