@@ -25,9 +25,10 @@ demo: $(STAMP)
 reproduce-cap-gridworld: $(STAMP)
 	$(BIN)/prudent reproduce cap-gridworld --out runs/cap-gridworld
 
+# One OpenMP thread per test process, so the suite keeps its speed beside a training run.
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/python -m pytest
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -1,10 +1,17 @@
-"""Choosing the torch device of the model-based agents: `cpu`, `cuda` (or `cuda:N`), or `auto`."""
+"""Where the model-based agents compute: the torch device (`cpu`, `cuda`, `cuda:N`, or `auto`) and
+the number of CPU threads."""
 
 from __future__ import annotations
 
 import torch
 
 from prudent.errors import ConfigError
+
+
+def set_threads(threads: int) -> None:
+    """torch's intra-op threads: `threads` if positive, else torch's own default left as it is."""
+    if threads > 0:
+        torch.set_num_threads(threads)
 
 
 def resolve_device(name: str) -> torch.device:
