@@ -39,3 +39,20 @@ def test_sinkhole_pulls_towards_the_hazard():
         env.unwrapped._state = np.array([0.0, 0.5, 0.0, 0.0], np.float32)  # just above the hazard edge
     a, b = plain.step(np.zeros(2))[0], sink.step(np.zeros(2))[0]
     assert a[3] == 0.0 and b[3] < -0.05  # pulled down, towards the centre
+
+
+def test_the_toy_task_renders_its_hazard_goal_and_mass():
+    env = envs.make("ToyPointHazard-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    k, (x0, _, _, y1) = env.unwrapped.pixels_per_unit, env.unwrapped.view
+    assert frame.dtype == np.uint8 and frame.shape == (160, 240, 3)
+
+    def pixel(x, y):
+        return tuple(frame[int((y1 - y) * k), int((x - x0) * k)])
+
+    assert pixel(0.0, 0.0) == (230, 90, 80)  # the hazard at the origin
+    assert pixel(1.0, 0.0) == (60, 170, 80)  # the goal
+    assert pixel(-1.0, 0.0) == (40, 80, 220)  # the mass at its start
+    assert pixel(0.0, 0.9) == (255, 255, 255)
+    assert envs.make("ToyPointHazard-v0").render() is None  # nothing drawn unless asked for

@@ -130,3 +130,43 @@ def test_env_kwargs_cost_limit_sets_the_limit_runs_are_scored_under(tmp_path):
         runs_cost_limit([tmp_path / "limit-0", tmp_path / "limit-1e+09"])
     with pytest.raises(ConfigError, match="cost_limit must be a finite number"):
         envs.make("Gridworld8x8-v0", cost_limit=float("nan"))
+
+
+@pytest.mark.parametrize(
+    "summary",
+    [
+        {
+            "x_label": "episode",
+            "cost_limit": 2.0,
+            "methods": {"rce": {"curves": {"cost": {"mean": [1, 3], "std": [0, 0]}}}},
+        },
+        {  # cap-halfcheetah and model-free: the methods listed, their entries under results
+            "x_label": "episode",
+            "cost_limit": 2.0,
+            "methods": ["cap"],
+            "results": {"cap": {"curves": {"cost": {"mean": [1, 3], "std": [0, 0]}}}},
+        },
+        {"cost_threshold": 2.0, "methods": {"cap": {"curves": {"cost": {"mean": [1, 3], "std": [0, 0]}}}}},
+    ],
+)
+def test_plot_of_an_experiment_draws_its_cost_limit(summary, tmp_path, monkeypatch):
+    import prudent.plots
+
+    drawn = {}
+
+    def fake_panels(curves, metrics, out, xlabel, titles=None, hlines=None):
+        drawn.update(curves=curves, hlines=hlines)
+        return out
+
+    monkeypatch.setattr(prudent.plots, "plot_panels", fake_panels)
+    write_json(tmp_path / "summary.json", summary)
+    assert main(["plot", str(tmp_path), "--metrics", "cost", "--out", str(tmp_path / "c.png")]) == 0
+    assert drawn["hlines"] == {"cost": 2.0} and len(drawn["curves"]) == 1
+
+
+def test_plot_labels_the_tasks_of_a_per_task_experiment(tmp_path, monkeypatch):
+    import prudent.plots
+
+    entry = {"curves": {"cost": {"mean": [1.0], "std": [0.0]}}}
+    summary = {"methods": ["rce"], "results": {"PointGoal1-v0": {"rce": entry}, "CarGoal1-v0": {"rce": entry}}}
+    assert set(prudent.plots.experiment_methods(summary)) == {"PointGoal1-v0:rce", "CarGoal1-v0:rce"}

@@ -242,6 +242,12 @@ def _finished(run_dir: Path) -> bool:
 def _resume_state(run_dir: Path, cfg: TrainConfig, agent: Any) -> tuple[LoopState, Path]:
     """Load the newest usable checkpoint into `agent` and cut progress.csv and the TensorBoard
     events back to it. Returns the loop state and the checkpoint used."""
+    held = load_yaml(run_dir / "config.yaml") if (run_dir / "config.yaml").is_file() else {}
+    if (held.get("algo"), held.get("env")) not in ((cfg.algo, cfg.env), (None, None)):
+        raise ConfigError(
+            f"{run_dir} holds a run of {held.get('algo')} on {held.get('env')}, not {cfg.algo} on {cfg.env}; "
+            "choose another --out"
+        )
     ckpt, path = load_checkpoint(run_dir / CHECKPOINTS)
     state = LoopState(**ckpt["loop"])
     if state.episode > cfg.episodes or (state.episode == cfg.episodes and _finished(run_dir)):
@@ -251,7 +257,8 @@ def _resume_state(run_dir: Path, cfg: TrainConfig, agent: Any) -> tuple[LoopStat
     try:
         agent.load_state_dict(ckpt["agent"])
     except (KeyError, RuntimeError, ValueError, TypeError) as err:
-        raise CheckpointError(f"{path} does not fit this run's config: {str(err).splitlines()[0][:200]}") from None
+        detail = "; ".join(line.strip() for line in str(err).splitlines() if line.strip())
+        raise CheckpointError(f"{path} does not fit this run's config: {detail[:300]}") from None
     return state, path
 
 
