@@ -23,8 +23,8 @@ import pytest
 
 from prudent.train.loop import load_run_config, resolve_config, train
 from prudent.train.rundir import read_progress
+from small import SHORT_TOY, SMALL_MPC
 
-TINY_TOY = "env_kwargs={max_episode_steps: 20}"
 RUNS = {
     "tabular": (
         "tabular-cap",
@@ -35,26 +35,20 @@ RUNS = {
         "cap",
         "ToyPointHazard-v0",
         [
-            TINY_TOY,
+            SHORT_TOY,
+            *SMALL_MPC,
             "episodes=5",
             "checkpoint_every=2",
             "tensorboard=false",
-            "agent.random_episodes=1",
             "agent.pretrain_episodes=2",
             "agent.pretrain_steps=10",
-            "agent.planner.samples=24",
-            "agent.planner.elites=6",
-            "agent.planner.iterations=2",
-            "agent.planner.horizon=4",
-            "agent.dynamics.hidden=[16]",
-            "agent.dynamics.max_epochs=3",
         ],
     ),
     "onpolicy": (
         "ppo",
         "ToyPointHazard-v0",
         [
-            TINY_TOY,
+            SHORT_TOY,
             "episodes=6",
             "checkpoint_every=2",
             "tensorboard=false",

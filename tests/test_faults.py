@@ -16,18 +16,9 @@ from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.planning import precision
 from prudent.train.loop import resolve_config, train
 from prudent.train.rundir import read_progress
+from small import SHORT_TOY, SMALL_MPC
 
-SMALL_MPC = [
-    "env_kwargs={max_episode_steps: 20}",
-    "tensorboard=false",
-    "agent.random_episodes=1",
-    "agent.planner.samples=24",
-    "agent.planner.elites=6",
-    "agent.planner.iterations=2",
-    "agent.planner.horizon=4",
-    "agent.dynamics.hidden=[16]",
-    "agent.dynamics.max_epochs=3",
-]
+SMALL = [SHORT_TOY, "tensorboard=false", *SMALL_MPC]
 
 
 class NaNAtStep(PointHazardEnv):
@@ -57,7 +48,7 @@ def nan_env():
 
 
 def test_a_nan_observation_stops_the_run_and_keeps_what_it_had(nan_env, tmp_path, capsys):
-    cfg, agent = resolve_config("cap", nan_env, overrides=[*SMALL_MPC, "episodes=5"])
+    cfg, agent = resolve_config("cap", nan_env, overrides=[*SMALL, "episodes=5"])
     run = tmp_path / "run"
     with pytest.raises(
         NonFiniteError, match=r"episode 3 \(reset seed \d+\), step 5, the env's transition: observation"
@@ -69,7 +60,7 @@ def test_a_nan_observation_stops_the_run_and_keeps_what_it_had(nan_env, tmp_path
     assert summary["episodes"] == len(rows["episode"]) == 2  # the rows up to the failing episode
     assert summary["env_steps"] == rows["env_steps"][-1] == 40  # and only their steps
     argv = ["train", "cap", nan_env, "--out", str(tmp_path / "cli"), "--episodes", "5", "--no-progress"]
-    assert main([*argv, *[a for s in SMALL_MPC for a in ("--set", s)]]) == 1
+    assert main([*argv, *[a for s in SMALL for a in ("--set", s)]]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error: episode 3") and "Traceback" not in err
 
@@ -108,7 +99,7 @@ def test_a_diverging_fit_names_the_members_and_the_epoch():
 def test_the_mpc_agent_never_plans_on_a_non_finite_model(tmp_path):
     from prudent.agents.mpc import MPCAgent
 
-    _, agent_cfg = resolve_config("cap", "ToyPointHazard-v0", overrides=SMALL_MPC)
+    _, agent_cfg = resolve_config("cap", "ToyPointHazard-v0", overrides=SMALL)
     env = envs.make("ToyPointHazard-v0", max_episode_steps=20)
     agent = MPCAgent(env, agent_cfg, seed=0)
     obs, _ = env.reset(seed=0)

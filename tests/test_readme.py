@@ -10,17 +10,10 @@ import shlex
 from pathlib import Path
 
 from prudent.cli import main
+from small import SMALL_MPC
 
 README = Path(__file__).resolve().parents[1] / "README.md"
-TINY_MPC = [  # small models and planners for any MPC run
-    "--set", "agent.dynamics.hidden=[16]",
-    "--set", "agent.dynamics.max_epochs=2",
-    "--set", "agent.pretrain_epochs=1",
-    "--set", "agent.planner.samples=24",
-    "--set", "agent.planner.elites=6",
-    "--set", "agent.planner.iterations=1",
-    "--set", "agent.planner.horizon=3",
-]  # fmt: skip
+TINY_MPC = [arg for item in (*SMALL_MPC, "agent.pretrain_epochs=1") for arg in ("--set", item)]
 ONE_SEED = ["--seeds", "1", "--workers", "1"]
 # README command -> (substitutions, extra arguments)
 SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {

@@ -240,8 +240,9 @@ def _finished(run_dir: Path) -> bool:
 
 
 def _resume_state(run_dir: Path, cfg: TrainConfig, agent: Any) -> tuple[LoopState, Path]:
-    """Load the newest usable checkpoint into `agent` and cut progress.csv and the TensorBoard
-    events back to it. Returns the loop state and the checkpoint used."""
+    """Load the newest usable checkpoint of `run_dir` into `agent`, after checking that the run is
+    of the same algorithm and env and has episodes left to run. Returns the loop state and the
+    checkpoint used."""
     held = load_yaml(run_dir / "config.yaml") if (run_dir / "config.yaml").is_file() else {}
     if (held.get("algo"), held.get("env")) not in ((cfg.algo, cfg.env), (None, None)):
         raise ConfigError(
