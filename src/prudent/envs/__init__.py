@@ -4,6 +4,7 @@ from prudent.envs.goal import GoalEnv
 from prudent.envs.gridworld import GridworldEnv
 from prudent.envs.locomotion import HalfCheetahVelocityEnv
 from prudent.envs.registry import STATE_RESAMPLED, EnvSpec, env_ids, make, register, spec
+from prudent.envs.safe_locomotion import AntCircleEnv, AntSafeEnv, HalfCheetahSafeEnv
 from prudent.envs.toy import PointHazardEnv
 
 register(
@@ -59,5 +60,21 @@ register(
         description="gymnasium HalfCheetah (v5), cost |x velocity|, 1000 steps; known reward and cost (CAP Sec. 5.2)",
     )
 )
+
+# CMBPO's tasks: at most 10 unsafe steps per 1000-step episode (the authors' undiscounted limit)
+for _env_id, _entry, _doc in (
+    ("HalfCheetahSafe-v0", HalfCheetahSafeEnv, "HalfCheetah behind a moving box, cost within 2 m of it"),
+    ("AntSafe-v0", AntSafeEnv, "Ant in a zig-zag walled corridor, cost within 1.8 of a wall or on a fall"),
+    ("AntCircle-v0", AntCircleEnv, "Ant running a circle of radius 10, cost outside |x| < 3"),
+):
+    register(
+        EnvSpec(
+            id=_env_id,
+            entry_point=_entry,
+            cost_limit=10.0,
+            cost_discount=1.0,
+            description=f"{_doc}; 1000 steps; known cost and termination (CMBPO paper)",
+        )
+    )
 
 __all__ = ["STATE_RESAMPLED", "EnvSpec", "env_ids", "make", "register", "spec"]
