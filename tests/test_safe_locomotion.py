@@ -33,7 +33,7 @@ def _recorded(env_id: str, seed: int, moves: dict[int, tuple[dict, dict]], steps
             _teleport(env, *moves[k])
             obs = env.unwrapped._obs()
         act = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
-        nxt, reward, terminated, truncated, info = env.step(act)
+        nxt, _reward, terminated, truncated, info = env.step(act)
         rows.append((obs, act, nxt, info["cost"], terminated))
         obs = nxt
         if terminated or truncated:
