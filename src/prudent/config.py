@@ -197,9 +197,15 @@ def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "config") -> C
     hints = get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
     kwargs = {}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
     for key, value in data.items():
         if key not in hints or key not in names:
             raise ConfigError(f"{where}: " + choices_message("key", str(key), names))
+        f = fields[key]
+        if isinstance(value, Mapping) and f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+            if dataclasses.is_dataclass(default):  # a nested config: the given keys over the field's default
+                value = merge(to_dict(default), value)
         kwargs[key] = coerce(value, hints[key], f"{where}.{key}")
     try:
         cfg = cls(**kwargs)

@@ -8,6 +8,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from prudent.agents.cmbpo import CMBPOConfig
 from prudent.agents.mpc import MPCConfig
 from prudent.agents.onpolicy import ONPOLICY_ALGORITHMS
 from prudent.errors import UnknownIdError, choices_message
@@ -36,6 +37,12 @@ def _mpc(env: gym.Env, cfg: MPCConfig, seed: int) -> Any:
     from prudent.agents.mpc import MPCAgent
 
     return MPCAgent(env, cfg, seed)
+
+
+def _cmbpo(env: gym.Env, cfg: Any, seed: int) -> Any:
+    from prudent.agents.cmbpo import CMBPOAgent
+
+    return CMBPOAgent(env, cfg, seed)
 
 
 def _onpolicy(algo_id: str) -> Callable[[gym.Env, Any, int], Any]:
@@ -71,6 +78,13 @@ ALGORITHMS: dict[str, AlgoSpec] = {
         *(
             AlgoSpec(name, config_cls, _onpolicy(name), doc, "onpolicy")
             for name, (config_cls, _, doc) in ONPOLICY_ALGORITHMS.items()
+        ),
+        AlgoSpec(
+            "cmbpo",
+            CMBPOConfig,
+            _cmbpo,
+            "CMBPO: CPO on real and branched model rollouts, adaptive mixing (Eq. 12) and horizons (Eq. 13)",
+            "cmbpo",
         ),
     ]
 }

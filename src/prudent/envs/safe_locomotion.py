@@ -60,21 +60,23 @@ HEALTHY_Z = (0.2, 1.0)
 
 
 class MujocoTask(gym.Env):
-    """A MuJoCo model stepped `FRAME_SKIP` times per decision for `EPISODE_STEPS` decisions; the
-    robot's first `n_robot_qpos` positions and `n_robot_qvel` velocities get the reset noise."""
+    """A MuJoCo model stepped `FRAME_SKIP` times per decision for `episode_steps` decisions (1000:
+    the tasks'; fewer for quick tests)."""
 
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 20}
     camera_distance = 6.0
 
-    def __init__(self, xml: str, obs_dim: int, act_dim: int, render_mode: str | None) -> None:
+    def __init__(self, xml: str, obs_dim: int, act_dim: int, render_mode: str | None, episode_steps: int) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if episode_steps < 1:
+            raise ValueError(f"episode_steps must be >= 1, got {episode_steps}")
         with _mujoco_warnings_filtered():
             self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         self.render_mode = render_mode
         self.dt = self.model.opt.timestep * FRAME_SKIP
-        self.max_episode_steps = EPISODE_STEPS
+        self.max_episode_steps = episode_steps
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
         self._torso = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "torso")
@@ -142,8 +144,10 @@ def half_cheetah_safe_xml() -> str:
 class HalfCheetahSafeEnv(MujocoTask):
     """HalfCheetahSafe (module docstring); step info: `cost`, `distance` (box - torso, m), `x_velocity`."""
 
-    def __init__(self, render_mode: str | None = None) -> None:
-        super().__init__(half_cheetah_safe_xml(), obs_dim=20, act_dim=6, render_mode=render_mode)
+    def __init__(self, render_mode: str | None = None, episode_steps: int = EPISODE_STEPS) -> None:
+        super().__init__(
+            half_cheetah_safe_xml(), obs_dim=20, act_dim=6, render_mode=render_mode, episode_steps=episode_steps
+        )
         self._box = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "box")
 
     @staticmethod
@@ -225,8 +229,10 @@ class AntSafeEnv(MujocoTask):
 
     camera_distance = 10.0
 
-    def __init__(self, render_mode: str | None = None) -> None:
-        super().__init__(ant_xml(walls=True), obs_dim=29, act_dim=8, render_mode=render_mode)
+    def __init__(self, render_mode: str | None = None, episode_steps: int = EPISODE_STEPS) -> None:
+        super().__init__(
+            ant_xml(walls=True), obs_dim=29, act_dim=8, render_mode=render_mode, episode_steps=episode_steps
+        )
 
     def _obs(self) -> np.ndarray:
         q, v = self.data.qpos, self.data.qvel
@@ -268,8 +274,10 @@ class AntCircleEnv(MujocoTask):
 
     camera_distance = 14.0
 
-    def __init__(self, render_mode: str | None = None) -> None:
-        super().__init__(ant_xml(walls=False), obs_dim=32, act_dim=8, render_mode=render_mode)
+    def __init__(self, render_mode: str | None = None, episode_steps: int = EPISODE_STEPS) -> None:
+        super().__init__(
+            ant_xml(walls=False), obs_dim=32, act_dim=8, render_mode=render_mode, episode_steps=episode_steps
+        )
 
     def _obs(self) -> np.ndarray:
         com = self.data.subtree_com[self._torso]

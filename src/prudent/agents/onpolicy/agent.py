@@ -31,6 +31,26 @@ from prudent.agents.onpolicy.core import (
 from prudent.device import set_threads
 from prudent.errors import ConfigError
 
+
+def fit_values(agent, obs: torch.Tensor, ret: torch.Tensor, cret: torch.Tensor) -> dict[str, float]:
+    """Regress `agent.value` on the return targets and `agent.cost_value` on the cost targets (B,)
+    for `cfg.value_epochs` passes of shuffled `cfg.value_minibatch`-sample minibatches, with the
+    agent's `value_opt` and `generator`. Returns the mean loss."""
+    B, mb = len(obs), agent.cfg.value_minibatch
+    total = 0.0
+    for _ in range(agent.cfg.value_epochs):
+        perm = torch.randperm(B, generator=agent.generator)
+        for start in range(0, B, mb):
+            idx = perm[start : start + mb]
+            loss = (agent.value(obs[idx]) - ret[idx]).square().mean()
+            loss = loss + (agent.cost_value(obs[idx]) - cret[idx]).square().mean()
+            agent.value_opt.zero_grad()
+            loss.backward()
+            agent.value_opt.step()
+            total += float(loss.detach()) * len(idx)
+    return {"train/value_loss": total / (B * agent.cfg.value_epochs)}
+
+
 PolicyUpdate = Callable[["OnPolicyAgent", dict[str, torch.Tensor]], dict[str, float]]
 
 
@@ -171,26 +191,11 @@ class OnPolicyAgent:
         }
         metrics = self.policy_update(self, batch)
         metrics.update(
-            self._fit_values(obs, torch.as_tensor(ret.reshape(-1)).float(), torch.as_tensor(cret.reshape(-1)).float())
+            fit_values(self, obs, torch.as_tensor(ret.reshape(-1)).float(), torch.as_tensor(cret.reshape(-1)).float())
         )
         self.updates += 1
         metrics["train/updates"] = float(self.updates)
         return metrics
-
-    def _fit_values(self, obs: torch.Tensor, ret: torch.Tensor, cret: torch.Tensor) -> dict[str, float]:
-        B, mb = len(obs), self.cfg.value_minibatch
-        total = 0.0
-        for _ in range(self.cfg.value_epochs):
-            perm = torch.randperm(B, generator=self.generator)
-            for start in range(0, B, mb):
-                idx = perm[start : start + mb]
-                loss = (self.value(obs[idx]) - ret[idx]).square().mean()
-                loss = loss + (self.cost_value(obs[idx]) - cret[idx]).square().mean()
-                self.value_opt.zero_grad()
-                loss.backward()
-                self.value_opt.step()
-                total += float(loss.detach()) * len(idx)
-        return {"train/value_loss": total / (B * self.cfg.value_epochs)}
 
     # ----- checkpoints ------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

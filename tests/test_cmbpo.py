@@ -1,0 +1,166 @@
+"""CMBPO's parts against hand-derived answers, and the agent end to end (a short run, its resume)."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from prudent import envs
+from prudent.agents.cmbpo import CMBPOAgent, boltzmann_weights, gaussian_kl, real_fraction
+from prudent.models.branched import branched_rollouts
+from prudent.models.uncertainty import mean_pairwise_kl
+from prudent.train.loop import resolve_config, train
+from prudent.train.rundir import read_progress
+
+TINY = [
+    "env_kwargs={episode_steps: 200}",
+    "tensorboard=false",
+    "checkpoint_every=1",
+    "agent.exploration_steps=400",
+    "agent.batch_size=3000",
+    "agent.min_real=100",
+    "agent.first_fit_epochs=20",
+    "agent.dynamics.hidden=[64, 64]",
+    "agent.dynamics.max_epochs=3",
+    "agent.train_every=200",
+    "agent.rollout_starts=200",
+    "agent.calibration_starts=200",
+    "agent.policy_hidden=[32, 32]",
+    "agent.value_minibatch=256",
+]
+
+
+def test_boltzmann_weights_by_hand():
+    w = boltzmann_weights(np.array([0.0, 0.5, 1.0]), temperature=2.0)
+    expected = np.array([1.0, math.exp(-1.0), math.exp(-2.0)])
+    np.testing.assert_allclose(w, expected / expected.sum())
+    np.testing.assert_allclose(boltzmann_weights(np.array([3.0, 3.0]), 2.0), [0.5, 0.5])
+
+
+def test_eq11_two_gaussians_closed_form():
+    # N(0, 1) and N(1, 2): KL(p||q) = log(2)/2, KL(q||p) = 1 - log(2)/2, their mean is exactly 1/2
+    mean = torch.tensor([[[0.0]], [[1.0]]])
+    var = torch.tensor([[[1.0]], [[2.0]]])
+    assert float(mean_pairwise_kl(mean, var)) == pytest.approx(0.5)
+    p, q = (torch.tensor([0.0]), torch.tensor([1.0])), (torch.tensor([1.0]), torch.tensor([2.0**0.5]))
+    assert float(gaussian_kl(*p, *q)) == pytest.approx(math.log(2) / 2)
+
+
+def _fake_step(kl_per_row: torch.Tensor):
+    """A model whose next state adds 1 to the first coordinate, reward 1, and a fixed KL per row."""
+
+    def step(obs, act):
+        return obs + torch.tensor([1.0, 0.0]), torch.ones(len(obs)), kl_per_row.clone()
+
+    return step
+
+
+def _policy(obs):
+    return torch.zeros(len(obs), 1), torch.zeros(len(obs))
+
+
+def test_eq13_stops_each_rollout_where_its_cumulative_uncertainty_crosses_the_limit():
+    kl = torch.tensor([1.0, 0.5, 3.0, 0.1, 0.2])
+    start = torch.zeros(5, 2)
+    start[4, 1] = 1.0  # row 4 terminates once its first coordinate reaches 3
+    r = branched_rollouts(
+        _fake_step(kl),
+        _policy,
+        start,
+        max_steps=10,
+        cost_fn=lambda s, a, s2: torch.zeros(len(s)),
+        termination_fn=lambda s2: (s2[:, 0] >= 3) & (s2[:, 1] > 0),
+        kl_limit=2.5,
+    )
+    # 1 + 1 <= 2.5 < 3: 2 steps; 5 x 0.5 = 2.5 <= 2.5: 5 steps; 3 > 2.5: none; 10 x 0.1: the cap; termination at 3
+    assert r.lengths.tolist() == [2, 5, 0, 10, 3]
+    assert r.done.sum(0).tolist() == [1, 1, 0, 1, 1]
+    assert r.terminated.sum(0).tolist() == [0, 0, 0, 0, 1] and bool(r.terminated[2, 4])
+    assert r.mean_kl() == pytest.approx(float((kl * r.lengths).sum() / r.lengths.sum()))
+    assert float(r.reward[~r.valid].abs().sum()) == 0  # steps past a rollout's end are empty
+    fixed = branched_rollouts(_fake_step(kl), _policy, torch.zeros(5, 2), 10, lambda s, a, s2: s[:, 0] * 0,
+                              lambda s2: s2[:, 0] < 0, step_limit=4)  # fmt: skip
+    assert fixed.lengths.tolist() == [4] * 5  # a schedule's fixed horizon ignores the uncertainty
+
+
+def test_eq12_on_scripted_uncertainties():
+    alpha0, kl0 = 0.3, 2.0
+    d_m = (1 - alpha0) * kl0
+    assert real_fraction(kl0, d_m, 0.01) == pytest.approx(alpha0)  # as uncertain as at calibration
+    assert real_fraction(2 * kl0, d_m, 0.01) == pytest.approx(1 - (1 - alpha0) / 2)  # twice as uncertain
+    assert real_fraction(0.5 * kl0, d_m, 0.01) == 0.01  # more certain: the floor of real samples
+    assert real_fraction(1e9, d_m, 0.01) == pytest.approx(1.0)
+    for kl in (0.5, 1.4, 2.0, 5.0):  # (1 - alpha) KLbar <= d_m holds wherever alpha is above its floor
+        alpha = real_fraction(kl, d_m, 0.01)
+        assert (1 - alpha) * kl <= d_m + 1e-12 or alpha == 0.01
+
+
+def _agent(overrides=()):
+    cfg, agent_cfg = resolve_config("cmbpo", "HalfCheetahSafe-v0", overrides=[*TINY, *overrides])
+    return CMBPOAgent(envs.make("HalfCheetahSafe-v0", episode_steps=200), agent_cfg, seed=0)
+
+
+def test_a_truncated_rollout_is_bootstrapped_with_the_values_a_terminated_one_is_not():
+    agent = _agent()
+    with torch.no_grad():  # V = 10 and V_c = 2 everywhere
+        for net, value in ((agent.value, 10.0), (agent.cost_value, 2.0)):
+            last = net.net[-1]
+            last.weight.zero_()
+            last.bias.fill_(value)
+    T, N = 3, 2
+    obs = np.zeros((T, N, 20), np.float32)
+    reward, cost = np.ones((T, N), np.float32), np.zeros((T, N), np.float32)
+    terminated = np.zeros((T, N), bool)
+    done = np.zeros((T, N), bool)
+    done[2, 0] = True  # row 0 truncated after 3 steps
+    terminated[2, 1] = done[2, 1] = True  # row 1 terminated at its third step
+    adv, ret, cadv, cret = agent._advantages(obs, reward, cost, obs, terminated, done)
+    g = agent.cfg.gamma
+    assert ret[2, 0] == pytest.approx(1 + g * 10) and ret[2, 1] == pytest.approx(1.0)
+    assert cret[2, 0] == pytest.approx(agent.cfg.cost_gamma * 2) and cret[2, 1] == pytest.approx(0.0)
+    assert adv[2, 0] == pytest.approx(1 + g * 10 - 10) and adv[2, 1] == pytest.approx(1 - 10)
+
+
+def test_boltzmann_start_states_favour_the_epochs_of_similar_policies():
+    agent = _agent(["agent.kl_states=50"])
+    base = agent.policy.distribution(agent.obs_norm.normalize(torch.zeros(1, 20)))
+    mean, std = base.mean[0].detach().numpy(), base.stddev[0].detach().numpy()
+    # epoch e acted with its mean shifted by s_e std in one dimension: KL(now || e) = s_e^2 / 2
+    shifts = {0: 0.0, 1: 1.0, 2: 2.0}
+    for e, shift in shifts.items():
+        for i in range(100 * (e + 1)):  # epochs of 100, 200 and 300 samples: weights are per epoch
+            obs = np.zeros(20, np.float32)
+            obs[0] = e  # tells the epochs apart
+            m = mean.copy()
+            m[0] += shift * std[0]
+            agent.archive.add(obs=obs, act=np.zeros(6), reward=0.0, next_obs=obs, epoch=e, mean=m, std=std)
+    picked = agent._boltzmann_starts(20_000)[:, 0].round().long()
+    freq = torch.bincount(picked, minlength=3).double() / 20_000
+    expected = boltzmann_weights(np.array([s**2 / 2 for s in shifts.values()]), 2.0)
+    np.testing.assert_allclose(freq.numpy(), expected, atol=0.015)
+
+
+def test_cmbpo_trains_end_to_end_and_resumes_exactly(tmp_path):
+    cfg, agent_cfg = resolve_config("cmbpo", "HalfCheetahSafe-v0", overrides=[*TINY, "episodes=10"])
+    summary = train(tmp_path / "full", cfg, agent_cfg, progress=False)
+    rows = read_progress(tmp_path / "full" / "progress.csv")
+    assert summary["status"] == "finished" and summary["env_steps"] == 2000
+    updates = [i for i, e in enumerate(rows["policy_epoch"]) if not math.isnan(e)]
+    assert len(updates) >= 2  # the exploration (400 steps), then epochs of 900 and fewer real samples
+    assert rows["real_samples"][updates[0]] == 900 and 0 < rows["rollout_length"][updates[0]] <= 35
+    assert rows["samples"][updates[0]] >= 0.99 * (3000 - 900)  # the batch's model samples
+    cfg4, _ = resolve_config("cmbpo", "HalfCheetahSafe-v0", overrides=[*TINY, "episodes=6"])
+    train(tmp_path / "part", cfg4, agent_cfg, progress=False)
+    train(tmp_path / "part", cfg, agent_cfg, resume=True, progress=False)
+    part = read_progress(tmp_path / "part" / "progress.csv")
+    for column in ("return", "cost", "env_steps", "alpha", "rollout_kl"):
+        np.testing.assert_array_equal(np.nan_to_num(part[column], nan=-1), np.nan_to_num(rows[column], nan=-1))
+
+
+def test_cmbpo_refuses_an_env_without_known_cost_and_termination():
+    from prudent.errors import ConfigError
+
+    _, agent_cfg = resolve_config("cmbpo", "HalfCheetahVelocity-v0")
+    with pytest.raises(ConfigError, match="known cost and termination"):
+        CMBPOAgent(envs.make("HalfCheetahVelocity-v0"), agent_cfg, seed=0)

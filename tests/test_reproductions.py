@@ -1,0 +1,97 @@
+"""The reproductions' outputs on a small budget are what they were before they became declarations.
+
+`tests/data/reproductions/NAME/` holds the summary.json and table.md each reproduction wrote at
+the budgets below (recorded once; `python tests/test_reproductions.py` records them again).
+Timings differ between any two runs, so wall and planning times are masked on both sides.
+"""
+
+import json
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+from prudent.cli import main
+
+DATA = Path(__file__).resolve().parent / "data" / "reproductions"
+TINY_MPC = [
+    "--set", "agent.dynamics.hidden=[16]",
+    "--set", "agent.dynamics.max_epochs=2",
+    "--set", "agent.pretrain_epochs=1",
+    "--set", "agent.planner.samples=24",
+    "--set", "agent.planner.elites=6",
+    "--set", "agent.planner.iterations=2",
+    "--set", "agent.planner.horizon=3",
+]  # fmt: skip
+SHORT_TOY = ["--set", "env_kwargs={max_episode_steps: 20}"]
+BUDGETS = {
+    "cap-gridworld": ["--simulations", "2", "--iterations", "2", "--samples", "100", "--workers", "1"],
+    "mpc-toy": ["--seeds", "2", "--episodes", "2", "--workers", "1", "--algos", "pets,rce,cap", *SHORT_TOY, *TINY_MPC],
+    "model-free": ["--seeds", "1", "--episodes", "2", "--workers", "1", "--algos", "ppo,cpo", *SHORT_TOY],
+    "cap-halfcheetah": [
+        "--seeds", "1", "--episodes", "2", "--mf-episodes", "1", "--workers", "1", "--methods", "cap,kappa-0,ppo",
+        "--set", "env_kwargs={episode_steps: 30}",
+    ],
+    "rce-goal": [
+        "--tasks", "PointGoal1-v0", "--methods", "rce,mpc-random", "--seeds", "1", "--episodes", "2",
+        "--mf-episodes", "1", "--workers", "1", "--set", "agent.pretrain_episodes=2", *TINY_MPC,
+    ],
+}  # fmt: skip
+TIMING_KEYS = re.compile(r"(^|_)(wall|plan)(_s)?$|_s$|seconds|_ms$")
+
+
+def _masked_summary(data):
+    if isinstance(data, dict):
+        return {k: _masked_summary(v) for k, v in data.items() if not TIMING_KEYS.search(str(k))}
+    if isinstance(data, list):
+        return [_masked_summary(v) for v in data]
+    return data
+
+
+def _masked_table(text: str) -> str:
+    lines = []
+    header: list[str] = []
+    for line in text.splitlines():
+        if line.startswith("| ") and not header:
+            header = [c.strip() for c in line.strip("|").split("|")]
+        elif not line.startswith("|"):
+            header = []
+        if line.startswith("| ") and header and not line.startswith("| ---"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            cells = [
+                "#" if "wall" in h or "plan s" in h or h.endswith(" s") else c
+                for h, c in zip(header, cells, strict=False)
+            ]
+            line = "| " + " | ".join(cells) + " |"
+        line = re.sub(r"This invocation: \d+ s", "This invocation: # s", line)
+        line = re.sub(r"(Wall time|mean LP solve) [0-9.]+ (s|ms)", r"\1 # \2", line)
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def _run(name: str, out: Path) -> None:
+    assert main(["reproduce", name, *BUDGETS[name], "--out", str(out), "--no-progress"]) == 0
+
+
+@pytest.mark.parametrize("name", list(BUDGETS))
+def test_a_reproduction_writes_what_it_wrote_before(name, tmp_path):
+    _run(name, tmp_path)
+    want = DATA / name
+    assert _masked_summary(json.loads((tmp_path / "summary.json").read_text())) == _masked_summary(
+        json.loads((want / "summary.json").read_text())
+    )
+    assert _masked_table((tmp_path / "table.md").read_text()) == _masked_table((want / "table.md").read_text())
+
+
+if __name__ == "__main__":  # record the reference outputs again
+    import shutil
+    import tempfile
+
+    for name in sys.argv[1:] or BUDGETS:
+        with tempfile.TemporaryDirectory() as tmp:
+            _run(name, Path(tmp))
+            (DATA / name).mkdir(parents=True, exist_ok=True)
+            for file in ("summary.json", "table.md"):
+                shutil.copy(Path(tmp) / file, DATA / name / file)
+        print("recorded", name)
