@@ -97,7 +97,7 @@ def test_eq12_on_scripted_uncertainties():
 
 
 def _agent(overrides=()):
-    cfg, agent_cfg = resolve_config("cmbpo", "HalfCheetahSafe-v0", overrides=[*TINY, *overrides])
+    _, agent_cfg = resolve_config("cmbpo", "HalfCheetahSafe-v0", overrides=[*TINY, *overrides])
     return CMBPOAgent(envs.make("HalfCheetahSafe-v0", episode_steps=200), agent_cfg, seed=0)
 
 
@@ -115,7 +115,7 @@ def test_a_truncated_rollout_is_bootstrapped_with_the_values_a_terminated_one_is
     done = np.zeros((T, N), bool)
     done[2, 0] = True  # row 0 truncated after 3 steps
     terminated[2, 1] = done[2, 1] = True  # row 1 terminated at its third step
-    adv, ret, cadv, cret = agent._advantages(obs, reward, cost, obs, terminated, done)
+    adv, ret, _, cret = agent._advantages(obs, reward, cost, obs, terminated, done)
     g = agent.cfg.gamma
     assert ret[2, 0] == pytest.approx(1 + g * 10) and ret[2, 1] == pytest.approx(1.0)
     assert cret[2, 0] == pytest.approx(agent.cfg.cost_gamma * 2) and cret[2, 1] == pytest.approx(0.0)
