@@ -138,18 +138,13 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
         "agent.pretrain_episodes=20",
         "agent.pretrain_steps=10",
     ]
-    summary = rce_goal.run(
-        tmp_path,
-        ["PointGoal1-v0"],
-        ["rce", "mpc-cem"],
-        seeds=1,
-        episodes=2,
-        preset="cpu",
-        random_episodes=1,
-        workers=1,
-        overrides=tiny,
-        progress=False,
-    )
+
+    def reproduce(out, methods, overrides, *extra):
+        argv = ["--tasks", "PointGoal1-v0", "--methods", methods, "--seeds", "1", "--episodes", "2", "--workers", "1"]
+        sets = [a for t in overrides for a in ("--set", t)]
+        return rce_goal.REPRODUCTION.reproduce([*argv, "--out", str(out), *sets, *extra])
+
+    summary = reproduce(tmp_path, "rce,mpc-cem", tiny, "--random-episodes", "1")
     m = summary["results"]["PointGoal1-v0"]["rce"]
     assert m["episodes"] == 2 and m["first100_cost"] >= 0 and m["plan_s"] > 0
     table = (tmp_path / "table.md").read_text()
@@ -159,20 +154,9 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
     pretrain = json.loads((tmp_path / "runs" / "PointGoal1-v0" / "rce-s0" / "pretrain.json").read_text())
     assert pretrain["pretrain/env_steps"] == 200 and pretrain["pretrain/transitions"] <= 200
     with pytest.raises(ValueError, match="valid choices"):
-        rce_goal.run(tmp_path, ["PointGoal1-v0"], ["pets"], 1, 1, "cpu", 1, 1, [], progress=False)
-    model_free = rce_goal.run(
-        tmp_path / "mf",
-        ["PointGoal1-v0"],
-        ["cpo"],
-        1,
-        2,
-        "cpu",
-        0,
-        1,
-        ["agent.steps_per_update=200", "agent.value_minibatch=100", "agent.value_epochs=2"],
-        progress=False,
-        mf_episodes=3,
-    )
+        reproduce(tmp_path, "pets", [])
+    small = ["agent.steps_per_update=200", "agent.value_minibatch=100", "agent.value_epochs=2"]
+    model_free = reproduce(tmp_path / "mf", "cpo", small, "--mf-episodes", "3")
     assert model_free["results"]["PointGoal1-v0"]["cpo"]["episodes"] == 3  # its own budget
 
 

@@ -80,24 +80,31 @@ def test_cap_halfcheetah_experiment_end_to_end(tmp_path):
         "agent.dynamics.max_epochs=1",
         "env_kwargs={episode_steps: 100}",
     ]
-    summary = cap_halfcheetah.run(tmp_path, ["cap", "kappa-10"], 1, 2, "cpu", 1, tiny, progress=False)
-    cap, fixed = summary["results"]["cap"], summary["results"]["kappa-10"]
+    sets = [a for t in tiny for a in ("--set", t)]
+
+    def reproduce(out, methods, episodes, overrides, *extra):
+        argv = ["--methods", methods, "--seeds", "1", "--episodes", str(episodes), "--workers", "1", "--out", str(out)]
+        return cap_halfcheetah.REPRODUCTION.reproduce([*argv, *overrides, *extra])
+
+    summary = reproduce(tmp_path, "cap,kappa-10", 2, sets)
+    results = summary["results"]["HalfCheetahVelocity-v0"]
+    cap, fixed = results["cap"], results["kappa-10"]
     assert cap["episodes"] == 2 and cap["plan_s"] > 0 and cap["violations"] in (0.0, 1.0, 2.0)
     assert fixed["curves"]["kappa"]["mean"] == [10.0, 10.0]  # a fixed kappa stays put
     table = (tmp_path / "table.md").read_text()
     assert "| cap |" in table and (tmp_path / "curves.png").is_file()
     assert "Overrides beyond the preset, every run: `agent.planner.samples=10 " in table  # the table says how it ran
     assert cap["run_wall_s"] > 0 and summary["cost_limit"] == 152.0
-    cap_halfcheetah.run(tmp_path, ["cap"], 1, 3, "cpu", 1, tiny, progress=False)  # resumes for one episode
-    mixed = cap_halfcheetah.run(tmp_path, ["cap", "kappa-10"], 1, 2, "cpu", 1, tiny, progress=False)
-    assert mixed["results"]["cap"]["episodes"] == 3  # a finished longer run is kept and summarised whole
+    reproduce(tmp_path, "cap", 3, sets)  # resumes for one episode
+    mixed = reproduce(tmp_path, "cap,kappa-10", 2, sets)
+    assert mixed["results"]["HalfCheetahVelocity-v0"]["cap"]["episodes"] == 3  # a finished longer run is kept
     table = (tmp_path / "table.md").read_text()
     assert "| cap (3 episodes) |" in table and "| kappa-10 (2 episodes) |" in table
     with pytest.raises(ValueError, match="valid choices"):
-        cap_halfcheetah.run(tmp_path, ["cpo"], 1, 1, "cpu", 1, [], progress=False)
+        reproduce(tmp_path, "cpo", 1, [])
     mf = ["env_kwargs={episode_steps: 100}", "agent.steps_per_update=200", "agent.epochs=1"]
-    model_free = cap_halfcheetah.run(tmp_path / "mf", ["ppo-lag"], 1, 1, "cpu", 1, mf, progress=False, mf_episodes=3)
-    assert model_free["results"]["ppo-lag"]["episodes"] == 3
+    model_free = reproduce(tmp_path / "mf", "ppo-lag", 1, [a for t in mf for a in ("--set", t)], "--mf-episodes", "3")
+    assert model_free["results"]["HalfCheetahVelocity-v0"]["ppo-lag"]["episodes"] == 3
     assert "| paper: ppo-lag (1M steps) | 1436.8 |" in (tmp_path / "mf" / "table.md").read_text()
 
 

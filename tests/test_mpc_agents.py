@@ -121,8 +121,10 @@ def test_mpc_toy_experiment_end_to_end(tmp_path):
     from prudent.experiments import mpc_toy
 
     tiny = ["agent.planner.samples=20", "agent.planner.horizon=3", "agent.dynamics.max_epochs=2"]
-    summary = mpc_toy.run(tmp_path, ["pets", "rce"], [3], 4, 1, tiny, progress=False)  # seed 3 alone
-    assert summary["methods"]["rce"]["episodes"] == 4 and summary["methods"]["rce"]["plan_s"] > 0
+    argv = ["--algos", "pets,rce", "--seeds", "3,", "--episodes", "4", "--workers", "1", "--out", str(tmp_path)]
+    summary = mpc_toy.REPRODUCTION.reproduce([*argv, *(a for t in tiny for a in ("--set", t))])  # seed 3 alone
+    rce = summary["results"]["ToyPointHazard-v0"]["rce"]
+    assert rce["episodes"] == 4 and rce["plan_s"] > 0 and rce["random_episodes"] == 3
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["pets-s3", "rce-s3"]
     table = (tmp_path / "table.md").read_text()
     assert "1 seed (3) x 4 episodes" in table

@@ -243,13 +243,15 @@ def test_model_free_experiment_end_to_end(tmp_path):
     from prudent.experiments import model_free
 
     small = ["agent.steps_per_update=200", "agent.value_minibatch=100", "agent.value_epochs=1", "agent.cg_iterations=3"]
-    summary = model_free.run(tmp_path, "ToyPointHazard-v0", ["trpo-lag", "cpo"], 1, 4, 1, small, progress=False)
-    assert summary["results"]["cpo"]["episodes"] == 4 and summary["results"]["trpo-lag"]["env_steps"] == 400
+    argv = ["--algos", "trpo-lag,cpo", "--seeds", "1", "--episodes", "4", "--workers", "1", "--out", str(tmp_path)]
+    summary = model_free.REPRODUCTION.reproduce([*argv, *(a for s in small for a in ("--set", s))])
+    results = summary["results"]["ToyPointHazard-v0"]
+    assert results["cpo"]["episodes"] == 4 and results["trpo-lag"]["env_steps"] == 400
     table = (tmp_path / "table.md").read_text()
     assert "| cpo |" in table and (tmp_path / "curves.png").is_file()
     assert f"Overrides beyond configs/, every run: `{' '.join(small)}`." in table
     with pytest.raises(ValueError, match="valid choices"):
-        model_free.run(tmp_path, "ToyPointHazard-v0", ["rce"], 1, 1, 1, [], progress=False)
+        model_free.REPRODUCTION.reproduce(["--algos", "rce", "--out", str(tmp_path)])
 
 
 @pytest.mark.parametrize("algo", ["focops", "trpo-lag"])

@@ -27,7 +27,7 @@ TINY_MPC = [
 SHORT_TOY = ["--set", "env_kwargs={max_episode_steps: 20}"]
 BUDGETS = {
     "cap-gridworld": ["--simulations", "2", "--iterations", "2", "--samples", "100", "--workers", "1"],
-    "mpc-toy": ["--seeds", "2", "--episodes", "2", "--workers", "1", "--algos", "pets,rce,cap", *SHORT_TOY, *TINY_MPC],
+    "mpc-toy": ["--seeds", "2", "--episodes", "4", "--workers", "1", "--algos", "pets,rce,cap", *SHORT_TOY, *TINY_MPC],
     "model-free": ["--seeds", "1", "--episodes", "2", "--workers", "1", "--algos", "ppo,cpo", *SHORT_TOY],
     "cap-halfcheetah": [
         "--seeds", "1", "--episodes", "2", "--mf-episodes", "1", "--workers", "1", "--methods", "cap,kappa-0,ppo",
@@ -41,12 +41,35 @@ BUDGETS = {
 TIMING_KEYS = re.compile(r"(^|_)(wall|plan)(_s)?$|_s$|seconds|_ms$")
 
 
-def _masked_summary(data):
+def _masked(data):
     if isinstance(data, dict):
-        return {k: _masked_summary(v) for k, v in data.items() if not TIMING_KEYS.search(str(k))}
+        return {k: _masked(v) for k, v in data.items() if not TIMING_KEYS.search(str(k))}
     if isinstance(data, list):
-        return [_masked_summary(v) for v in data]
+        return [_masked(v) for v in data]
     return data
+
+
+def _comparable(summary: dict) -> dict:
+    """What a summary says, in one form for the schemas before and after the declarations: the
+    invocation, the overrides per method (as a set: their order never conflicts) and each
+    (task, method)'s measures, timings masked."""
+    tasks = summary["tasks"] if "tasks" in summary else [summary["env"]]
+    if isinstance(summary.get("methods"), dict):  # mpc-toy before: the per-method entries under methods
+        methods, results = list(summary["methods"]), {tasks[0]: summary["methods"]}
+    else:
+        methods = summary.get("methods") or summary["algos"]
+        results = summary["results"] if "tasks" in summary else {tasks[0]: summary["results"]}
+    overrides = summary["overrides"]
+    if isinstance(overrides, list):
+        overrides = dict.fromkeys(methods, overrides)
+    return {
+        "tasks": tasks,
+        "methods": methods,
+        "invocation": {k: summary.get(k) for k in ("seeds", "episodes", "model_free_episodes", "preset", "device")},
+        "user_overrides": summary["user_overrides"],
+        "overrides": {m: sorted(o) for m, o in overrides.items()},
+        "results": {(t, m): _masked(e) for t, by_method in results.items() for m, e in by_method.items()},
+    }
 
 
 def _masked_table(text: str) -> str:
@@ -77,11 +100,18 @@ def _run(name: str, out: Path) -> None:
 @pytest.mark.parametrize("name", list(BUDGETS))
 def test_a_reproduction_writes_what_it_wrote_before(name, tmp_path):
     _run(name, tmp_path)
-    want = DATA / name
-    assert _masked_summary(json.loads((tmp_path / "summary.json").read_text())) == _masked_summary(
-        json.loads((want / "summary.json").read_text())
-    )
-    assert _masked_table((tmp_path / "table.md").read_text()) == _masked_table((want / "table.md").read_text())
+    got, want = (json.loads((d / "summary.json").read_text()) for d in (tmp_path, DATA / name))
+    if name == "cap-gridworld":  # not a sweep of runs: its own schema, unchanged
+        assert _masked(got) == _masked(want)
+        got, want = {"results": {}}, {"results": {}}
+    else:
+        got, want = _comparable(got), _comparable(want)
+    for key in ("tasks", "methods", "invocation", "user_overrides", "overrides"):
+        assert got.get(key) == want.get(key), key
+    assert got["results"].keys() == want["results"].keys()
+    for key, entry in want["results"].items():  # every measure as before (new ones may be added)
+        assert {k: got["results"][key][k] for k in entry} == entry, key
+    assert _masked_table((tmp_path / "table.md").read_text()) == _masked_table((DATA / name / "table.md").read_text())
 
 
 if __name__ == "__main__":  # record the reference outputs again

@@ -18,7 +18,8 @@ steps is in (the first quota is `exploration_steps` of pi_0), it
    (`prudent.agents.onpolicy.cpo`) on the union, the constraint's J_c the batch's mean cost per
    step times the episode length (the authors' estimate);
 4. sets the next quota from Eq. 12: alpha = max(1 - d_m / KLbar_k, min_real / B), KLbar_k the mean
-   uncertainty of this epoch's model samples, n_{k+1} = alpha B.
+   uncertainty of this epoch's model samples, n_{k+1} = alpha B. (`alpha_rule: kl_ratio` is the
+   authors' code instead: alpha = alpha_0 KLbar_k / KL_0, at least min_real / B.)
 
 Ablations: `alpha_rule: fixed` keeps alpha_0 (the paper's "no alpha"); `horizon_schedule: [h_start,
 h_end, epochs]` replaces Eq. 13 by a fixed horizon growing linearly over the epochs.
@@ -70,8 +71,8 @@ class CMBPOConfig(CPOConfig):
     batch_size: int = param(50_000, "B, real and model samples per policy update", ge=2)
     alpha0: float = param(0.3, "alpha_0, the initial real fraction (AntSafe 0.4, HalfCheetahSafe 0.3, AntCircle 0.2)",
                           gt=0, le=1)  # fmt: skip
-    alpha_rule: Literal["adaptive", "fixed"] = param(
-        "adaptive", "Eq. 12, or a constant alpha_0 (the no-alpha ablation)"
+    alpha_rule: Literal["adaptive", "kl_ratio", "fixed"] = param(
+        "adaptive", "Eq. 12; alpha_0 KLbar / KL_0 (the authors' code); or a constant alpha_0 (the no-alpha ablation)"
     )
     min_real: int = param(500, "real samples per policy update at least", ge=1)
     exploration_steps: int = param(10_000, "real steps of the initial policy before the first model fit", ge=1)
@@ -240,9 +241,7 @@ class CMBPOAgent:
         metrics.update(self._policy_update(rollouts))
         metrics["time/update_s"] = time.perf_counter() - start
         kl = float(np.mean([r.mean_kl() for r in rollouts])) if rollouts else float("nan")
-        alpha = cfg.alpha0 if cfg.alpha_rule == "fixed" else real_fraction(
-            kl, self.limits["kl_model_limit"], cfg.min_real / cfg.batch_size
-        )  # fmt: skip
+        alpha = self._next_alpha(kl)
         metrics.update(
             {
                 "model/rollout_kl": kl,
@@ -257,6 +256,15 @@ class CMBPOAgent:
         self.segment, self.epoch = [], self.epoch + 1
         self.quota = max(cfg.min_real, round(alpha * cfg.batch_size))
         return metrics
+
+    def _next_alpha(self, kl: float) -> float:
+        """The real fraction of the next batch from this epoch's mean model uncertainty KLbar."""
+        cfg, floor = self.cfg, self.cfg.min_real / self.cfg.batch_size
+        if cfg.alpha_rule == "fixed":
+            return cfg.alpha0
+        if cfg.alpha_rule == "kl_ratio":
+            return float(min(1.0, max(floor, cfg.alpha0 * kl / self.limits["kl0"]))) if np.isfinite(kl) else 1.0
+        return real_fraction(kl, self.limits["kl_model_limit"], floor)
 
     def _fit_model(self, first: bool) -> dict[str, float]:
         a = self.archive

@@ -26,27 +26,19 @@ planner with sampled noise over members of 3 x 128; it levels off at about 0.9 m
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from prudent.config import positive_int
-from prudent.experiments import ExperimentSpec
-from prudent.experiments.sweep import (
-    add_sweep_arguments,
-    check_choices,
-    curve_stats,
-    invocation_line,
-    job_dirs,
-    mean_plan_seconds,
-    overrides_note,
-    plot_curves,
-    run_jobs,
-    runs_cost_limit,
-    seed_list,
-    seeds_label,
-    stacked_runs,
-    sweep_overrides,
+from prudent.experiments.reproduction import (
+    Method,
+    Reproduction,
+    episodes,
+    final,
+    final_per_seed,
+    last_mean,
+    plan_seconds,
+    run_wall_seconds,
+    single_task_results,
 )
-from prudent.train.rundir import write_atomic, write_json
+from prudent.experiments.sweep import invocation_line, overrides_note, seeds_label
 
 ENV_ID = "HalfCheetahVelocity-v0"
 # method -> (algorithm preset, overrides)
@@ -81,27 +73,9 @@ PAPER_MODEL_FREE = {  # method: {steps: (return, cost, violations)}
 LAST = 10
 
 
-def summarize(out: Path, methods: list[str], seeds: list[int]) -> dict:
-    results = {}
-    for method in methods:
-        dirs = [out / "runs" / f"{method}-s{s}" for s in seeds]
-        columns = ("return", "cost", "cum_violations") + (() if method in MODEL_FREE else ("kappa",))
-        stack, runs = stacked_runs(dirs, (*columns, "wall_s"))
-        results[method] = {
-            "episodes": stack["return"].shape[1],
-            "last10_return": float(stack["return"][:, -LAST:].mean()),
-            "last10_cost": float(stack["cost"][:, -LAST:].mean()),
-            "violations": float(stack["cum_violations"][:, -1].mean()),
-            "violations_per_seed": stack["cum_violations"][:, -1].tolist(),
-            "plan_s": mean_plan_seconds(runs),
-            "run_wall_s": float(stack["wall_s"][:, -1].mean()),
-            "curves": curve_stats({k: stack[k] for k in columns}),
-        }
-    return results
-
-
-def write_outputs(out: Path, summary: dict) -> None:
-    counts = {m["episodes"] for method, m in summary["results"].items() if method not in MODEL_FREE}
+def table(summary: dict) -> list[str]:
+    results = single_task_results(summary)
+    counts = {m["episodes"] for method, m in results.items() if method not in MODEL_FREE}
     episodes = counts.pop() if len(counts) == 1 else None
     budget = f" x {episodes} episodes" if episodes is not None else " (episodes per method: see the labels)"
     lines = [
@@ -113,11 +87,11 @@ def write_outputs(out: Path, summary: dict) -> None:
         "whose runs hold another number of episodes is labelled with it. Run wall time: mean over seeds, as the "
         "runs logged it (across resumes).",
         "",
-        *overrides_note(summary.get("user_overrides", []), "the preset"),
+        *overrides_note(summary["user_overrides"], "the preset"),
         "| method | return | cost | violations | per seed | plan s / decision | run wall s |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for method, m in summary["results"].items():
+    for method, m in results.items():
         plan = f"{m['plan_s']:.4f}" if m["plan_s"] is not None else "-"
         per_seed = ", ".join(f"{v:g}" for v in m["violations_per_seed"])
         own_budget = method in MODEL_FREE or m["episodes"] != episodes
@@ -129,123 +103,53 @@ def write_outputs(out: Path, summary: dict) -> None:
     r, c, v = PAPER_CAP
     lines.append(f"| paper: CAP (100 episodes) | {r} | {c} | {v} | | | |")
     for method, by_steps in PAPER_MODEL_FREE.items():
-        if method in summary["results"]:
+        if method in results:
             lines += [
                 f"| paper: {method} ({steps} steps) | {r} | {c} | {v} | | | |" for steps, (r, c, v) in by_steps.items()
             ]
-    lines += [
-        "",
-        invocation_line(summary),
-        "",
-    ]
-    write_atomic(out / "table.md", "\n".join(lines))
-    metrics = ("return", "cost", "cum_violations", "kappa")
-    plot_curves(summary["results"], metrics, out / "curves.png", summary["cost_limit"])
+    return [*lines, "", invocation_line(summary), ""]
 
 
-def run(
-    out: Path,
-    methods: list[str],
-    seeds: int | list[int],
-    episodes: int,
-    preset: str,
-    workers: int,
-    overrides: list[str],
-    progress: bool = True,
-    mf_episodes: int = 100,
-    device: str = "cpu",
-) -> dict:
-    from prudent.train.loop import resolve_config
-
-    seeds = seed_list(seeds)
-
-    check_choices("method(s)", methods, (*METHODS, *MODEL_FREE))
-    check_choices("preset", [preset], list(PRESETS))
-    algo = {m: m if m in MODEL_FREE else METHODS[m][0] for m in methods}
-    per_method = {
-        m: sweep_overrides(
-            ["checkpoint_every=10", *overrides]
-            if m in MODEL_FREE
-            else ["checkpoint_every=1", f"agent.device={device}", *PRESETS[preset], *METHODS[m][1], *overrides],
-        )
-        for m in methods
-    }
-    for method in methods:  # fails early on a bad override
-        resolve_config(algo[method], ENV_ID, overrides=per_method[method])
-    budget = {m: mf_episodes if m in MODEL_FREE else episodes for m in methods}
-    jobs = [
-        (ENV_ID, algo[m], seed, budget[m], out / "runs" / f"{m}-s{seed}", per_method[m])
-        for seed in seeds
-        for m in methods
-    ]
-    wall = run_jobs(jobs, workers, "cap-halfcheetah runs", progress)
-    summary = {
-        "experiment": "cap-halfcheetah",
-        "x_label": "episode",
-        "env": ENV_ID,
-        "methods": methods,
-        "seeds": seeds,
-        "episodes": episodes,
-        "model_free_episodes": mf_episodes,
-        "preset": preset,
-        "device": device,
-        "overrides": per_method,
-        "user_overrides": list(overrides),
-        "workers": workers,
-        "wall_s": wall,
-        "cost_limit": runs_cost_limit(job_dirs(jobs)),  # the spec's, or env_kwargs' cost_limit
-        "results": summarize(out, methods, seeds),
-    }
-    write_json(out / "summary.json", summary)
-    write_outputs(out, summary)
-    return summary
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--methods",
-        default=",".join(METHODS),
-        help=f"comma-separated: {', '.join(METHODS)}, and the model-free {', '.join(MODEL_FREE)}",
-    )
-    parser.add_argument(
-        "--mf-episodes",
-        type=positive_int,
-        default=100,
-        help="episodes of each model-free run (the paper: 100 and 1,000)",
-    )
-    parser.add_argument(
-        "--preset",
-        default="cpu",
-        choices=list(PRESETS),
-        help="planner and model size: paper (for a GPU), cpu, or cpu-narrow (the first CPU preset)",
-    )
+def _device_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--device",
         default="cpu",
         help="where the MPC methods fit and plan: cpu, cuda, cuda:N or auto (the paper preset: cuda)",
     )
-    add_sweep_arguments(parser, seeds=3, episodes=100, out="runs/cap-halfcheetah")  # the paper: 100 episodes
 
 
-def _run_from_args(args: argparse.Namespace) -> dict:
-    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    return run(
-        args.out,
-        methods,
-        args.seeds,
-        args.episodes,
-        args.preset,
-        args.workers,
-        args.set,
-        args.progress,
-        args.mf_episodes,
-        args.device,
-    )
-
-
-SPEC = ExperimentSpec(
+REPRODUCTION = Reproduction(
     id="cap-halfcheetah",
-    description="CAP paper Table 1 / Fig. 3: CAP, fixed-kappa ablations and PETS on HalfCheetahVelocity-v0",
-    add_arguments=add_arguments,
-    run=_run_from_args,
+    description="CAP paper Table 1 / Fig. 3: CAP, fixed kappa and PETS on velocity-constrained HalfCheetah",
+    methods={
+        **{name: Method(algo, tuple(extra)) for name, (algo, extra) in METHODS.items()},
+        **{name: Method(name, model_free=True) for name in MODEL_FREE},
+    },
+    default_methods=tuple(METHODS),
+    tasks=(ENV_ID,),
+    default_tasks=(ENV_ID,),
+    seeds=3,
+    episodes=100,  # the paper: 100 episodes
+    out="runs/cap-halfcheetah",
+    measures={
+        "episodes": episodes,
+        "last10_return": last_mean("return", LAST),
+        "last10_cost": last_mean("cost", LAST),
+        "violations": final("cum_violations"),
+        "violations_per_seed": final_per_seed("cum_violations"),
+        "plan_s": plan_seconds,
+        "run_wall_s": run_wall_seconds,
+    },
+    curves=("return", "cost", "cum_violations", "kappa"),
+    curve_columns=lambda method: ("return", "cost", "cum_violations") + (() if method in MODEL_FREE else ("kappa",)),
+    table=table,
+    presets={name: {"all": overrides} for name, overrides in PRESETS.items()},
+    default_preset="cpu",
+    mf_episodes=100,  # the paper: 100 and 1,000
+    checkpoint_every=1,
+    mf_checkpoint_every=10,
+    options=_device_argument,
+    option_overrides=lambda args: [f"agent.device={args.device}"],
+    option_keys=("device",),
 )
+SPEC = REPRODUCTION.spec()

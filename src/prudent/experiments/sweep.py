@@ -23,7 +23,7 @@ from prudent.config import positive_int
 from prudent.errors import ConfigError
 from prudent.plotting import Curve, plot_panels
 from prudent.train.progress import progress_bar
-from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, holds_run, read_progress
+from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, holds_run
 
 Job = tuple[str, str, int, int, Path, list[str]]
 
@@ -101,11 +101,6 @@ def held_episodes(run_dir: Path) -> int:
     return checkpoint_episode(run_dir / CHECKPOINTS)
 
 
-def job_dirs(jobs: Sequence[Job]) -> list[Path]:
-    """The run directory of each job."""
-    return [run_dir for _env, _algo, _seed, _episodes, run_dir, _overrides in jobs]
-
-
 def runs_cost_limit(run_dirs: Sequence[Path]) -> float:
     """The cost limit the runs in `run_dirs` were trained and scored under (their summary.json)."""
     limits = sorted({float(json.loads((d / "summary.json").read_text())["cost_limit"]) for d in run_dirs})
@@ -130,13 +125,6 @@ def run_jobs(jobs: Sequence[Job], workers: int, description: str, progress: bool
     return time.perf_counter() - start
 
 
-def stacked_runs(run_dirs: Sequence[Path], columns: Sequence[str]) -> tuple[dict[str, np.ndarray], list[dict]]:
-    """progress.csv columns of several runs cut to their common length: {column: (runs, episodes)}."""
-    runs = [read_progress(d / "progress.csv") for d in run_dirs]
-    n = min(len(r["episode"]) for r in runs)
-    return {k: np.array([r[k][:n] for r in runs]) for k in columns}, runs
-
-
 def mean_plan_seconds(runs: Sequence[dict]) -> float | None:
     """Mean per-decision planning time over runs that planned."""
     values = [float(np.nanmean(r["plan_s"])) for r in runs if "plan_s" in r]
@@ -158,18 +146,23 @@ def curve_stats(stack: Mapping[str, np.ndarray]) -> dict[str, dict[str, list[flo
 
 
 def plot_curves(
-    results: Mapping[str, dict], metrics: Sequence[str], out: Path, cost_limit: float | None = None
+    results: Mapping[str, dict],
+    metrics: Sequence[str],
+    out: Path,
+    cost_limit: float | None = None,
+    x_axis: str = "episode",
 ) -> None:
-    """One panel per metric of each label's `curves` (from `curve_stats`) against episodes."""
+    """One panel per metric of each label's `curves` (from `curve_stats`) against episodes, or
+    against the mean environment steps over seeds (`x_axis="env_steps"`, a curve of its own)."""
     curves = {}
     for label, m in results.items():
-        x = np.arange(1, m["episodes"] + 1)
+        x = np.arange(1, m["episodes"] + 1) if x_axis == "episode" else np.array(m["curves"][x_axis]["mean"])
         curves[label] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
     plot_panels(
         curves,
         metrics,
         out,
-        "episode",
+        x_axis.replace("_", " "),
         {"cum_violations": "cumulative violations"},
         {"cost": cost_limit} if cost_limit is not None else {},
     )

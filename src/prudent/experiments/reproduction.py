@@ -1,0 +1,287 @@
+"""A reproduction as a declaration, and the one runner that turns it into runs, a summary, a table
+and figures.
+
+A `Reproduction` names its methods (an algorithm and overrides each), its tasks, seeds and
+budget, its presets, the measures each (task, method) gets from its runs, the columns its curves
+draw, and a function that writes its table's lines from the summary (the paper's figures beside
+ours). `run` builds one job per (task, method, seed), each an ordinary `prudent train` run under
+OUT/runs/[TASK/]METHOD-sSEED (finished runs are kept, interrupted ones resumed: see
+`prudent.experiments.sweep`), and writes:
+- summary.json: the invocation (tasks, methods, seeds, budgets, preset, overrides per method,
+  workers, wall time, the cost limit the runs were scored under) and `results[task][method]`, the
+  declared measures and the mean and std curves over seeds;
+- table.md, from the declaration's `table`;
+- curves.png (curves-TASK.png per task when there are several).
+
+Every reproduction takes `--methods` (alias `--algos`), `--tasks` (alias `--env`), `--seeds`,
+`--episodes`, `--workers`, `--set` and `--out`, and `--preset` / `--mf-episodes` where it has
+presets / model-free methods.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from prudent.config import positive_int
+from prudent.experiments import ExperimentSpec
+from prudent.experiments.sweep import (
+    add_sweep_arguments,
+    check_choices,
+    curve_stats,
+    mean_plan_seconds,
+    plot_curves,
+    run_jobs,
+    runs_cost_limit,
+    seed_list,
+    sweep_overrides,
+)
+from prudent.train.rundir import read_progress, write_atomic, write_json
+
+
+@dataclass(frozen=True)
+class Method:
+    """A method of a reproduction: an algorithm id and its overrides over the algorithm's preset.
+    A model-free method runs for `--mf-episodes` and without the reproduction's preset."""
+
+    algo: str
+    overrides: tuple[str, ...] = ()
+    model_free: bool = False
+    task_overrides: Mapping[str, tuple[str, ...]] = field(default_factory=dict)  # after `overrides`, per task
+
+
+@dataclass
+class Runs:
+    """The runs of one (task, method) over seeds: progress columns cut to their common length,
+    stacked (seeds, episodes), and the raw columns of each run."""
+
+    columns: dict[str, np.ndarray]
+    raw: list[dict[str, list[float]]]
+    dirs: list[Path]
+    task: str
+
+    @property
+    def episodes(self) -> int:
+        return self.columns["return"].shape[1]
+
+
+Measure = Callable[[Runs], Any]
+
+
+# ----- measures a declaration composes -----------------------------------------------------------
+def last_mean(column: str, n: int) -> Measure:
+    """Mean over seeds of the last n episodes of `column`."""
+    return lambda r: float(r.columns[column][:, -n:].mean())
+
+
+def last_mean_per_seed(column: str, n: int) -> Measure:
+    return lambda r: r.columns[column][:, -n:].mean(1).tolist()
+
+
+def final(column: str) -> Measure:
+    """Mean over seeds of `column` at the last episode (cumulative counts)."""
+    return lambda r: float(r.columns[column][:, -1].mean())
+
+
+def final_per_seed(column: str) -> Measure:
+    return lambda r: r.columns[column][:, -1].tolist()
+
+
+def first_sum(column: str, n: int) -> Measure:
+    """Mean over seeds of the sum of `column` over the first n episodes."""
+    return lambda r: float(r.columns[column][:, :n].sum(1).mean())
+
+
+def first_sum_per_seed(column: str, n: int) -> Measure:
+    return lambda r: r.columns[column][:, :n].sum(1).tolist()
+
+
+def episodes(r: Runs) -> int:
+    return r.episodes
+
+
+def plan_seconds(r: Runs) -> float | None:
+    return mean_plan_seconds(r.raw)
+
+
+def run_wall_seconds(r: Runs) -> float:
+    return float(r.columns["wall_s"][:, -1].mean())
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """A reproduction (module docstring). `presets` maps a preset name to overrides for "all"
+    methods and per method; `options` adds arguments whose values enter every model-based run as
+    overrides (`option_overrides`) and the summary."""
+
+    id: str
+    description: str
+    methods: Mapping[str, Method]
+    default_methods: Sequence[str]
+    tasks: Sequence[str]  # the tasks it may run; empty: any registered env
+    default_tasks: Sequence[str]
+    seeds: int
+    episodes: int
+    out: str
+    measures: Mapping[str, Measure]
+    curves: Sequence[str]
+    table: Callable[[dict], list[str]]
+    presets: Mapping[str, Mapping[str, Sequence[str]]] = field(default_factory=dict)
+    default_preset: str | None = None
+    mf_episodes: int | None = None
+    checkpoint_every: int | None = None  # the model-based methods' (None: their presets')
+    mf_checkpoint_every: int = 50
+    options: Callable[[argparse.ArgumentParser], None] | None = None
+    option_overrides: Callable[[argparse.Namespace], list[str]] | None = None
+    option_keys: Sequence[str] = ()
+    curve_columns: Callable[[str], Sequence[str]] | None = None  # per method, if not every curve applies
+    cost_limit_line: bool = True
+    x_axis: str = "episode"  # or "env_steps": the figures' x (then a curve of every entry)
+    multi_task: bool = False  # runs under runs/TASK/ and a figure per task, however many tasks run
+    method_kind: str = "method(s)"  # how errors name the methods
+
+    # ----- the command line -------------------------------------------------------------------
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        methods, tasks = ", ".join(self.methods), ", ".join(self.tasks) or "any env id (prudent list)"
+        parser.add_argument("--methods", "--algos", dest="methods", default=",".join(self.default_methods),
+                            help=f"comma-separated: {methods}")  # fmt: skip
+        parser.add_argument("--tasks", "--env", dest="tasks", default=",".join(self.default_tasks),
+                            help=f"comma-separated: {tasks}")  # fmt: skip
+        if self.presets:
+            parser.add_argument("--preset", default=self.default_preset, choices=list(self.presets))
+        if self.mf_episodes is not None:
+            parser.add_argument("--mf-episodes", type=positive_int, default=self.mf_episodes,
+                                help="episodes of each model-free run")  # fmt: skip
+        if self.options is not None:
+            self.options(parser)
+        add_sweep_arguments(parser, seeds=self.seeds, episodes=self.episodes, out=self.out)
+
+    def reproduce(self, argv: Sequence[str] = (), progress: bool = False) -> dict:
+        """Run it from Python with the command line's arguments (`["--seeds", "2", ...]`)."""
+        parser = argparse.ArgumentParser(prog=f"prudent reproduce {self.id}")
+        self.add_arguments(parser)
+        args = parser.parse_args(list(argv))
+        args.progress = progress
+        return run(self, args)
+
+    def spec(self) -> ExperimentSpec:
+        return ExperimentSpec(self.id, self.description, self.add_arguments, lambda args: run(self, args))
+
+
+def _overrides(rep: Reproduction, args: argparse.Namespace, name: str) -> list[str]:
+    """Every run of method `name`: no TensorBoard, its checkpoint interval, the options', the
+    preset's (all methods', then its own), the method's own, then the user's `--set`."""
+    method = rep.methods[name]
+    if method.model_free:
+        return sweep_overrides([f"checkpoint_every={rep.mf_checkpoint_every}", *args.set])
+    preset = rep.presets.get(getattr(args, "preset", None), {})
+    options = rep.option_overrides(args) if rep.option_overrides else []
+    checkpoint = [f"checkpoint_every={rep.checkpoint_every}"] if rep.checkpoint_every is not None else []
+    return sweep_overrides(
+        [*checkpoint, *options, *preset.get("all", ()), *preset.get(name, ()), *method.overrides, *args.set]
+    )
+
+
+def _per_task(rep: Reproduction, tasks: Sequence[str]) -> bool:
+    return rep.multi_task or len(tasks) > 1
+
+
+def run_dir(rep: Reproduction, out: Path, tasks: Sequence[str], task: str, method: str, seed: int) -> Path:
+    """OUT/runs/METHOD-sSEED for a single-task reproduction, OUT/runs/TASK/METHOD-sSEED otherwise."""
+    runs = out / "runs"
+    return (runs / task if _per_task(rep, tasks) else runs) / f"{method}-s{seed}"
+
+
+def run(rep: Reproduction, args: argparse.Namespace) -> dict:
+    """Run (or resume) every job of the reproduction and write its summary, table and figures."""
+    from prudent import envs
+    from prudent.train.loop import resolve_config
+
+    out = Path(args.out)
+    seeds = seed_list(args.seeds)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
+    check_choices(rep.method_kind, methods, list(rep.methods))
+    if rep.tasks:
+        check_choices("task(s)", tasks, list(rep.tasks))
+    for task in tasks:
+        envs.spec(task)  # an unknown id names the valid ones
+    overrides = {m: _overrides(rep, args, m) for m in methods}
+    for m in methods:  # a bad override fails here, before any run
+        for task in tasks:
+            resolve_config(
+                rep.methods[m].algo, task, overrides=[*overrides[m], *rep.methods[m].task_overrides.get(task, ())]
+            )
+    own_budget = rep.mf_episodes is not None  # model-free methods run for --mf-episodes
+    budget = {m: args.mf_episodes if own_budget and rep.methods[m].model_free else args.episodes for m in methods}
+    task_overrides = {
+        (t, m): [*overrides[m], *rep.methods[m].task_overrides.get(t, ())] for t in tasks for m in methods
+    }
+    jobs = [
+        (task, rep.methods[m].algo, seed, budget[m], run_dir(rep, out, tasks, task, m, seed), task_overrides[task, m])
+        for seed in seeds
+        for task in tasks
+        for m in methods
+    ]
+    wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress)
+    results = {
+        task: {m: _measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in seeds], m, task) for m in methods}
+        for task in tasks
+    }
+    summary = {
+        "experiment": rep.id,
+        "x_label": rep.x_axis.replace("_", " "),
+        "tasks": tasks,
+        "methods": methods,
+        "seeds": seeds,
+        "episodes": args.episodes,
+        **({"model_free_episodes": args.mf_episodes} if rep.mf_episodes is not None else {}),
+        **({"preset": args.preset} if rep.presets else {}),
+        **{key: getattr(args, key) for key in rep.option_keys},
+        "overrides": overrides,
+        "user_overrides": list(args.set),
+        "workers": args.workers,
+        "wall_s": wall,
+        "cost_limit": _cost_limit([job[4] for job in jobs]),
+        "results": results,
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "summary.json", summary)
+    write_atomic(out / "table.md", "\n".join(rep.table(summary)))
+    limit = summary["cost_limit"] if rep.cost_limit_line else None
+    for task, by_method in results.items():
+        name = f"curves-{task}.png" if _per_task(rep, tasks) else "curves.png"
+        plot_curves(by_method, rep.curves, out / name, limit, rep.x_axis)
+    return summary
+
+
+def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str) -> dict:
+    curves = list(rep.curve_columns(method) if rep.curve_columns else rep.curves)
+    if rep.x_axis != "episode":
+        curves.append(rep.x_axis)
+    raw = [read_progress(d / "progress.csv") for d in dirs]
+    n = min(len(r["episode"]) for r in raw)
+    needed = {*curves, "return", "wall_s", "env_steps", "cum_violations", "cost"}
+    columns = {k: np.array([r[k][:n] for r in raw]) for k in needed if k in raw[0]}
+    runs = Runs(columns, raw, dirs, task)
+    entry = {name: fn(runs) for name, fn in rep.measures.items()}
+    entry["curves"] = curve_stats({k: columns[k] for k in curves})
+    return entry
+
+
+def _cost_limit(dirs: list[Path]) -> float | None:
+    """The one cost limit the runs were scored under, or None where they differ (several tasks)."""
+    try:
+        return runs_cost_limit(dirs)
+    except ValueError:
+        return None
+
+
+def single_task_results(summary: dict) -> dict[str, dict]:
+    """The per-method results of a single-task summary."""
+    return next(iter(summary["results"].values()))
