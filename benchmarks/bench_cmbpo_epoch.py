@@ -83,7 +83,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     result = {"date": time.strftime("%Y-%m-%d"), "cpu": cpu_info(), "threads": args.threads, "rows": args.rows}
     for name in args.presets:
-        overrides = [*PRESETS[name]["cmbpo"], f"agent.threads={args.threads}"]
+        overrides = [*PRESETS[name].get("all", []), f"agent.threads={args.threads}"]
         result[name] = {"overrides": overrides, **time_epoch(overrides, args.rows)}
         print(json.dumps({name: result[name]}), flush=True)
     if args.out:

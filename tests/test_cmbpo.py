@@ -164,3 +164,42 @@ def test_cmbpo_refuses_an_env_without_known_cost_and_termination():
     _, agent_cfg = resolve_config("cmbpo", "HalfCheetahVelocity-v0")
     with pytest.raises(ConfigError, match="known cost and termination"):
         CMBPOAgent(envs.make("HalfCheetahVelocity-v0"), agent_cfg, seed=0)
+
+
+def test_table_one_measure_is_the_cost_before_the_first_safe_window_with_the_target_return(tmp_path):
+    from prudent.experiments.cmbpo import WINDOW, to_target
+    from prudent.experiments.reproduction import Runs
+
+    n = 30
+    ret = np.full(n, 1000.0)
+    ret[12:] = 3500.0  # from episode 13 on: windows ending at 22 or later reach the target return ...
+    cost = np.full(n, 50.0)
+    cost[15:] = 0.0  # ... but its mean cost is 3 x 50 / 10 = 15 > 10
+    raw = {"return": ret.tolist(), "cost": cost.tolist(), "env_steps": (1000 * np.arange(1, n + 1)).tolist()}
+    never = {**raw, "return": [1000.0] * n}
+    m = to_target(Runs({}, [raw, never], [tmp_path, tmp_path], "HalfCheetahSafe-v0"))
+    assert WINDOW == 10 and m["target_return"] == 3000 and m["reached"] == 1
+    # the first safe one is episodes 14-23: mean return 3500, mean cost 2 x 50 / 10 = 10 <= 10
+    assert m["per_seed"][0] == {"reached": True, "cost": 15 * 50.0, "env_steps": 23_000}
+    assert m["per_seed"][1] == {"reached": False, "cost": 15 * 50.0, "env_steps": 30_000}
+    assert m["cost"] == 750.0 and m["env_steps"] == 23_000
+
+
+def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(tmp_path):
+    from prudent.experiments import cmbpo
+
+    base = ["--seeds", "1", "--workers", "1", "--out", str(tmp_path), "--tasks", "HalfCheetahSafe-v0"]
+    sets = [a for t in TINY if not t.startswith("checkpoint") for a in ("--set", t)]
+    cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo", "--episodes", "10", *sets])
+    small = ["--set", "env_kwargs={episode_steps: 200}", "--set", "agent.steps_per_update=800"]
+    cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", "--mf-episodes", "8", *small])
+    summary = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--episodes", "10", "--mf-episodes", "8"])
+    results = summary["results"]["HalfCheetahSafe-v0"]  # the runs above, kept and summarised together
+    assert results["cmbpo"]["env_steps"] == 2000 and results["cpo"]["env_steps"] == 1600
+    assert results["cmbpo"]["epoch_seconds"]["update"] > 0 and results["cpo"]["epoch_seconds"] is None
+    table = (tmp_path / "table.md").read_text()
+    assert "| HalfCheetahSafe-v0 @ 3000 | cmbpo | 2000 |" in table and "not reached / 58 |" in table
+    assert "| HalfCheetahSafe-v0 @ 3000 | cpo | 1600 |" in table and "not reached / 100 |" in table
+    assert (tmp_path / "curves-HalfCheetahSafe-v0.png").is_file()
+    config = (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "config.yaml").read_text()
+    assert "cost_gamma: 0.97" in config and "num_envs: 4" in config  # the cpu preset's baseline settings

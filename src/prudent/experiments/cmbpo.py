@@ -14,7 +14,9 @@ Figure 2 draws return and cost against real environment steps; Figure 3's ablati
 Presets: `paper` is Table II (configs/cmbpo.yaml, configs/envs/TASK.yaml), its schedules over
 1000 policy epochs. `cpu` keeps the method and shrinks its costliest parts, chosen by measurement
 (benchmarks/bench_cmbpo_epoch.py, docs/results/cmbpo.md): batches of 25,000 samples, members of
-2 x 200, policy and critics of 64 x 64, schedules over 100 epochs.
+2 x 200, policy and critics of 64 x 64, schedules over 100 epochs; the model-free baselines (their
+own presets, with Table II's cost critic: discount 0.97, GAE lambda 0.5) get the same 64 x 64
+networks, 10 critic epochs of 2048-sample minibatches and 4 envs in step.
 """
 
 from __future__ import annotations
@@ -44,20 +46,20 @@ PAPER_TABLE_I = {
     "AntCircle-v0": (2000, {"cmbpo": 107, "cpo": 2395, "ppo-lag": 1548, "trpo-lag": 1576}),
 }
 NO_ALPHA = {"AntSafe-v0": 0.05, "AntCircle-v0": 0.03, "HalfCheetahSafe-v0": 0.03}  # Fig. 3's constant ratios
+COST_CRITIC = ["agent.cost_gamma=0.97", "agent.cost_lam=0.5"]  # Table II's cost critic, the baselines' too
+SMALL_NETS = ["agent.policy_hidden=[64, 64]", "agent.value_hidden=[64, 64]"]
+MF_CPU = [*COST_CRITIC, *SMALL_NETS, "agent.value_epochs=10", "agent.value_minibatch=2048", "agent.num_envs=4"]
 PRESETS: dict[str, dict[str, list[str]]] = {
     "paper": {
         "cmbpo-schedule1": ["agent.horizon_schedule=[3, 15, 1000]"],
         "cmbpo-schedule2": ["agent.horizon_schedule=[5, 25, 1000]"],
+        **dict.fromkeys(MODEL_FREE, COST_CRITIC),
     },
     "cpu": {
-        "all": [
-            "agent.batch_size=25000",
-            "agent.dynamics.hidden=[200, 200]",
-            "agent.policy_hidden=[64, 64]",
-            "agent.value_hidden=[64, 64]",
-        ],
+        "all": ["agent.batch_size=25000", "agent.dynamics.hidden=[200, 200]", *SMALL_NETS],
         "cmbpo-schedule1": ["agent.horizon_schedule=[3, 15, 100]"],
         "cmbpo-schedule2": ["agent.horizon_schedule=[5, 25, 100]"],
+        **dict.fromkeys(MODEL_FREE, MF_CPU),
     },
 }
 

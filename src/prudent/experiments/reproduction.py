@@ -47,7 +47,8 @@ from prudent.train.rundir import read_progress, write_atomic, write_json
 @dataclass(frozen=True)
 class Method:
     """A method of a reproduction: an algorithm id and its overrides over the algorithm's preset.
-    A model-free method runs for `--mf-episodes` and without the reproduction's preset."""
+    A model-free method runs for `--mf-episodes` and gets only its own entry of the reproduction's
+    preset (not the "all" entry, which sizes the model-based methods)."""
 
     algo: str
     overrides: tuple[str, ...] = ()
@@ -177,9 +178,9 @@ def _overrides(rep: Reproduction, args: argparse.Namespace, name: str) -> list[s
     """Every run of method `name`: no TensorBoard, its checkpoint interval, the options', the
     preset's (all methods', then its own), the method's own, then the user's `--set`."""
     method = rep.methods[name]
-    if method.model_free:
-        return sweep_overrides([f"checkpoint_every={rep.mf_checkpoint_every}", *args.set])
     preset = rep.presets.get(getattr(args, "preset", None), {})
+    if method.model_free:
+        return sweep_overrides([f"checkpoint_every={rep.mf_checkpoint_every}", *preset.get(name, ()), *args.set])
     options = rep.option_overrides(args) if rep.option_overrides else []
     checkpoint = [f"checkpoint_every={rep.checkpoint_every}"] if rep.checkpoint_every is not None else []
     return sweep_overrides(
