@@ -15,6 +15,23 @@ from small import SMALL_MPC
 README = Path(__file__).resolve().parents[1] / "README.md"
 TINY_MPC = [arg for item in (*SMALL_MPC, "agent.pretrain_epochs=1") for arg in ("--set", item)]
 ONE_SEED = ["--seeds", "1", "--workers", "1"]
+TINY_CMBPO = [  # 200-step episodes, a short exploration, a small batch, model and policy
+    arg
+    for item in (
+        "env_kwargs={episode_steps: 200}",
+        "agent.exploration_steps=200",
+        "agent.batch_size=1000",
+        "agent.min_real=100",
+        "agent.first_fit_epochs=5",
+        "agent.dynamics.hidden=[16]",
+        "agent.dynamics.max_epochs=2",
+        "agent.rollout_starts=100",
+        "agent.calibration_starts=100",
+        "agent.policy_hidden=[16]",
+        "agent.value_minibatch=256",
+    )
+    for arg in ("--set", item)
+]
 # README command -> (substitutions, extra arguments)
 SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
     "prudent list": ({}, []),
@@ -61,6 +78,15 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
         "--set agent.num_envs=4 --out runs/mf-cheetah"
     ): ({"--episodes 200": "--episodes 1", "--algos ppo,ppo-lag,focops": "--algos ppo"}, ONE_SEED),
     "prudent train ppo-lag HalfCheetahVelocity-v0 --set agent.num_envs=4": ({}, ["--episodes", "1"]),
+    "prudent train cmbpo HalfCheetahSafe-v0 --out runs/cmbpo0": ({}, ["--episodes", "3", *TINY_CMBPO]),
+    "prudent reproduce cmbpo --tasks HalfCheetahSafe-v0 --methods cmbpo,cpo --seeds 3": (
+        {"--methods cmbpo,cpo": "--methods cmbpo", "--seeds 3": "--seeds 1"},
+        ["--episodes", "3", "--workers", "1", *TINY_CMBPO],
+    ),
+    "prudent reproduce cmbpo --methods cmbpo,cmbpo-no-alpha,cmbpo-schedule1,cmbpo-schedule2 --seeds 2": (
+        {"--seeds 2": "--seeds 1", ",cmbpo-schedule1,cmbpo-schedule2": ",cmbpo-schedule1"},
+        ["--episodes", "3", "--workers", "1", *TINY_CMBPO],
+    ),
     "prudent reproduce model-free --env ToyPointHazard-v0 --seeds 3 --out runs/mf-toy": (
         {"--seeds 3": "--seeds 1"},
         ["--episodes", "2", "--workers", "1", "--set", "env_kwargs={max_episode_steps: 20}"],
