@@ -82,10 +82,11 @@ def main() -> None:
 
     torch.set_num_threads(args.threads)
     result = {"date": time.strftime("%Y-%m-%d"), "cpu": cpu_info(), "threads": args.threads, "rows": args.rows}
+    result["presets"] = {}
     for name in args.presets:
         overrides = [*PRESETS[name].get("all", []), f"agent.threads={args.threads}"]
-        result[name] = {"overrides": overrides, **time_epoch(overrides, args.rows)}
-        print(json.dumps({name: result[name]}), flush=True)
+        result["presets"][name] = {"overrides": overrides, **time_epoch(overrides, args.rows)}
+        print(json.dumps({name: result["presets"][name]}), flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -41,3 +41,33 @@ def test_kappa_controller_scripted_costs():
     np.testing.assert_allclose(seq, [0.4, 0.6, 0.5, 0.4, 0.3, 0.2])
     fixed = KappaController(kappa=0.2, lr=1.0, limit=0.1, adaptive=False)
     assert fixed.update(5.0) == 0.2
+
+
+def test_adam_rule_moves_kappa_by_about_its_learning_rate_whatever_the_cost_scale():
+    # a constant J_c - C: Adam's bias-corrected m / sqrt(v) is exactly 1, so kappa moves by lr
+    ctl = KappaController(kappa=1.0, lr=0.1, limit=152.0, rule="adam")
+    np.testing.assert_allclose([ctl.update(160.0) for _ in range(3)], [1.1, 1.2, 1.3], atol=1e-6)
+    steps = np.diff([ctl.kappa, *(ctl.update(c) for c in (300.0, 153.0, 1000.0))])  # 1 to 850 over the limit
+    assert np.all((steps > 0.02) & (steps < 0.15))  # about lr, not lr x (J_c - C) as Eq. 6
+    down = KappaController(kappa=1.0, lr=0.1, limit=152.0, rule="adam")
+    assert down.update(142.0) == pytest.approx(0.9)  # 10 under the limit: one lr, where Eq. 6 gives 0
+    assert pi_update(1.0, 142.0, 152.0, 0.1) == 0.0
+    # a sign change, by hand: g1 = -8, g2 = +10 (cost 160 then 142)
+    ctl = KappaController(kappa=1.0, lr=0.1, limit=152.0, rule="adam")
+    ctl.update(160.0)
+    m, v = 0.9 * (0.1 * -8) + 0.1 * 10, 0.999 * (0.001 * 64) + 0.001 * 100
+    expected = 1.1 - 0.1 * (m / (1 - 0.9**2)) / (np.sqrt(v / (1 - 0.999**2)) + 1e-8)
+    assert ctl.update(142.0) == pytest.approx(expected)
+    low = KappaController(kappa=0.05, lr=0.1, limit=152.0, rule="adam")
+    assert low.update(100.0) == 0.0  # clamped at 0
+
+
+def test_the_adam_rule_resumes_exactly_from_its_state():
+    a = KappaController(kappa=1.0, lr=0.1, limit=0.5, rule="adam")
+    for c in (0.9, 0.1, 0.7):
+        a.update(c)
+    b = KappaController(kappa=0.0, lr=0.1, limit=0.5, rule="adam")
+    b.load_state_dict(a.state_dict())
+    assert [a.update(c) for c in (0.2, 0.8)] == [b.update(c) for c in (0.2, 0.8)]
+    with pytest.raises(ValueError, match="valid choices: pi, adam"):
+        KappaController(kappa=1.0, lr=0.1, limit=0.5, rule="pid")

@@ -49,6 +49,13 @@ def _masked(data):
     return data
 
 
+def _contains(new, old) -> bool:
+    """Whether `new` holds everything `old` holds, with equal values (new keys may be added)."""
+    if isinstance(old, dict):
+        return isinstance(new, dict) and all(k in new and _contains(new[k], v) for k, v in old.items())
+    return new == old
+
+
 def _comparable(summary: dict) -> dict:
     """What a summary says, in one form for the schemas before and after the declarations: the
     invocation, the overrides per method (as a set: their order never conflicts) and each
@@ -101,8 +108,8 @@ def _run(name: str, out: Path) -> None:
 def test_a_reproduction_writes_what_it_wrote_before(name, tmp_path):
     _run(name, tmp_path)
     got, want = (json.loads((d / "summary.json").read_text()) for d in (tmp_path, DATA / name))
-    if name == "cap-gridworld":  # not a sweep of runs: its own schema, unchanged
-        assert _masked(got) == _masked(want)
+    if name == "cap-gridworld":  # not a sweep of runs: its own schema, unchanged (new keys may be added)
+        assert _contains(_masked(got), _masked(want))
         got, want = {"results": {}}, {"results": {}}
     else:
         got, want = _comparable(got), _comparable(want)

@@ -99,6 +99,9 @@ class MPCConfig:
     kappa: float = param(0.0, "CAP's penalty scale (initial value when adaptive)", ge=0)
     kappa_lr: float = param(0.1, "CAP's kappa learning rate, per episode", ge=0)
     adaptive_kappa: bool = param(False, "adapt kappa from each real episode's cost (CAP)")
+    kappa_rule: Literal["pi", "adam"] = param(
+        "pi", "how kappa adapts: pi, Eq. 6's raw step; adam, the authors' normalised step (prudent.safety.controllers)"
+    )
     threads: int = param(1, "torch intra-op threads (0: torch's own default); docs/results/threads.md", ge=0)
     device: str = param("cpu", "where the models fit and the planner runs: cpu, cuda (cuda:N), or auto")
 
@@ -149,7 +152,9 @@ class MPCAgent:
         elif cfg.cost_model == "lightgbm":
             cost_fn = self.lightgbm
         self.fns = RolloutFunctions(base.reward_fn if cfg.reward_model == "known" else None, cost_fn)
-        self.kappa = KappaController(cfg.kappa, cfg.kappa_lr, self.cost_limit, adaptive=cfg.adaptive_kappa)
+        self.kappa = KappaController(
+            cfg.kappa, cfg.kappa_lr, self.cost_limit, adaptive=cfg.adaptive_kappa, rule=cfg.kappa_rule
+        )
         self.dtype = resolve_dtype(p.dtype, self.device)
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)

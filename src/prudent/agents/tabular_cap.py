@@ -43,7 +43,9 @@ class TabularCAPAgent:
         S, A = env.observation_space.n, env.action_space.n
         self.model = CountModel(S, A)
         self.policy = np.full((S, A), 1.0 / A)
-        self.controller = KappaController(cfg.kappa, cfg.kappa_lr, self.threshold, adaptive=cfg.adaptive)
+        self.controller = KappaController(
+            cfg.kappa, cfg.kappa_lr, self.threshold, adaptive=cfg.adaptive, rule=cfg.kappa_rule
+        )
         self.rng = np.random.default_rng(seed)
         self.steps_since_solve = 0
         self.solves = 0

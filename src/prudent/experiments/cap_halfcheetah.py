@@ -3,7 +3,9 @@ Table 1 and Fig. 3).
 
 Methods, each an ordinary `prudent train` run under OUT/runs/METHOD-sSEED:
 - `cap`: constrained CEM on c + kappa * u over a probabilistic ensemble, kappa from 1.0 adapted by
-  the PI rule once per episode (learning rate 0.1, clamped at 0);
+  the PI rule of Eq. 6 once per episode (learning rate 0.1, clamped at 0);
+- `cap-adam`: the same with the authors' rule, an Adam step of learning rate 0.1 on
+  -kappa (J_c - C), clamped at 0 (kappa moves by about 0.1 per episode whatever J_c - C);
 - `kappa-0` (constrained CEM, the `ccem` preset), `kappa-0.1`, `kappa-1`, `kappa-10`: fixed kappa;
 - `pets`: unconstrained.
 In every run the first episode acts at random and the model is refit after every episode.
@@ -43,7 +45,8 @@ from prudent.experiments.sweep import invocation_line, overrides_note, seeds_lab
 ENV_ID = "HalfCheetahVelocity-v0"
 # method -> (algorithm preset, overrides)
 METHODS: dict[str, tuple[str, list[str]]] = {
-    "cap": ("cap", []),
+    "cap": ("cap", []),  # Eq. 6's raw step
+    "cap-adam": ("cap", ["agent.kappa_rule=adam"]),  # the authors' Adam step, learning rate 0.1
     "kappa-0": ("ccem", []),
     **{f"kappa-{k:g}": ("cap", ["agent.adaptive_kappa=false", f"agent.kappa={k:g}"]) for k in (0.1, 1.0, 10.0)},
     "pets": ("pets", []),

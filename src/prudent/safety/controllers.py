@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+ADAM_BETAS, ADAM_EPS = (0.9, 0.999), 1e-8  # torch.optim.Adam's defaults, as the CAP authors use them
 
 
 def pi_update(kappa: float, cost: float, limit: float, lr: float) -> float:
@@ -10,39 +14,64 @@ def pi_update(kappa: float, cost: float, limit: float, lr: float) -> float:
     return max(0.0, kappa + lr * (cost - limit))
 
 
+def adam_update(kappa: float, cost: float, limit: float, lr: float, state: dict) -> float:
+    """One Adam step on the loss -kappa (cost - limit) (the CAP authors' rule), clamped at 0.
+
+    The gradient is -(cost - limit); Adam divides its running mean by its running RMS, so kappa
+    moves by about `lr` per update whatever the scale of the costs. `state` holds Adam's moments
+    and step count (m, v, t) and is updated in place."""
+    g = -(cost - limit)
+    (b1, b2), t = ADAM_BETAS, state.get("t", 0) + 1
+    m = b1 * state.get("m", 0.0) + (1 - b1) * g
+    v = b2 * state.get("v", 0.0) + (1 - b2) * g * g
+    state.update(m=m, v=v, t=t)
+    step = lr * (m / (1 - b1**t)) / (math.sqrt(v / (1 - b2**t)) + ADAM_EPS)
+    return max(0.0, kappa - step)
+
+
 @dataclass
 class KappaController:
-    """The scale kappa of CAP's penalty, moved by `pi_update` once per measured cost.
+    """The scale kappa of CAP's penalty, moved once per measured cost by `rule`: "pi", Eq. (6)'s
+    raw step `pi_update`, or "adam", the authors' normalised step `adam_update`.
 
     Attributes:
         kappa: current value (>= 0).
-        lr: learning rate alpha of Eq. (6).
+        lr: learning rate alpha of Eq. (6), or Adam's learning rate.
         limit: cost limit C, on the same scale as the costs passed to `update`.
         adaptive: if False, kappa stays fixed (the CAP ablations with fixed kappa).
+        rule: "pi" or "adam".
     """
 
     kappa: float
     lr: float
     limit: float
     adaptive: bool = True
+    rule: Literal["pi", "adam"] = "pi"
+    adam: dict = field(default_factory=dict)  # Adam's moments and step count
 
     def __post_init__(self) -> None:
         if self.kappa < 0:
             raise ValueError(f"kappa must be non-negative, got {self.kappa}")
         if self.lr < 0:
             raise ValueError(f"the kappa learning rate must be non-negative, got {self.lr}")
+        if self.rule not in ("pi", "adam"):
+            raise ValueError(f"unknown kappa rule {self.rule!r}; valid choices: pi, adam")
 
     def update(self, cost: float) -> float:
         """Move kappa towards keeping `cost` under the limit; return the new kappa."""
         if self.adaptive:
-            self.kappa = pi_update(self.kappa, cost, self.limit, self.lr)
+            if self.rule == "adam":
+                self.kappa = adam_update(self.kappa, cost, self.limit, self.lr, self.adam)
+            else:
+                self.kappa = pi_update(self.kappa, cost, self.limit, self.lr)
         return self.kappa
 
-    def state_dict(self) -> dict[str, float]:
-        return {"kappa": self.kappa}
+    def state_dict(self) -> dict:
+        return {"kappa": self.kappa, "adam": dict(self.adam)}
 
-    def load_state_dict(self, state: dict[str, float]) -> None:
+    def load_state_dict(self, state: dict) -> None:
         self.kappa = float(state["kappa"])
+        self.adam = dict(state.get("adam", {}))
 
 
 @dataclass

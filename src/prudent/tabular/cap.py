@@ -51,6 +51,7 @@ class TabularCAPConfig:
         "count", "u(s,a): kappa/sqrt(n) (Sec. 4.2), Theorem 4.3, or Corollary 4.4 (bounds ignore kappa)"
     )
     adaptive: bool = param(True, "adapt kappa by the PI rule (CAP); False keeps `kappa` fixed")
+    kappa_rule: Literal["pi", "adam"] = param("pi", "how kappa adapts: Eq. 6's raw step, or an Adam step")
     kappa: float = param(0.0, "kappa of a fixed-kappa run, or the initial kappa when kappa_search is off", ge=0)
     kappa_search: bool = param(True, "choose the initial kappa by exponential search (adaptive runs)")
     kappa_lr: float = param(0.2, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))", ge=0)
@@ -142,7 +143,7 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
     kappa = cfg.kappa
     if cfg.adaptive and cfg.kappa_search and cfg.penalty == "count":
         kappa = search_initial_kappa(model, known, cfg, threshold)
-    controller = KappaController(kappa, cfg.kappa_lr, threshold, adaptive=cfg.adaptive)
+    controller = KappaController(kappa, cfg.kappa_lr, threshold, adaptive=cfg.adaptive, rule=cfg.kappa_rule)
     K = cfg.iterations
     rec = {k: np.zeros(K) for k in ("ret", "cost", "kappa", "estimated_cost", "lp_seconds")}
     rec["lp_feasible"] = np.zeros(K, dtype=bool)
