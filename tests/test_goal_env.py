@@ -170,3 +170,22 @@ def test_pseudo_lidar_option():
     assert lidar[4] == pytest.approx(np.exp(-1.0)) and lidar.argmax() == 4  # bin 4 of 16 starts at 90 degrees
     with pytest.raises(Exception, match="observation='rce'"):
         base.reward_fn(torch.zeros(60), None, torch.zeros(60))
+
+
+@pytest.mark.parametrize(("robot", "metres"), [("Car", 3.02), ("Point", 2.24)])
+def test_a_full_forward_control_moves_the_robot_as_far_as_safety_gyms(robot, metres):
+    """Safety Gym (Safety-Gymnasium 1.0's assets): 100 simulator steps of full forward control
+    move the Car 3.02 m and the Point 2.24 m."""
+    env = envs.make(f"{robot}Goal1-v0", episode_sim_steps=1000)
+    env.reset(seed=0)
+    base = env.unwrapped
+    start = base.data.xpos[base._robot_body][:2].copy()
+    forward = np.ones(2) if robot == "Car" else np.array([1.0, 0.0])
+    for _ in range(-(-100 // base.cfg.action_repeat)):
+        env.step(forward)
+    steps = base._steps
+    moved = np.linalg.norm(base.data.xpos[base._robot_body][:2] - start) * 100 / steps
+    assert moved == pytest.approx(metres, rel=0.1)
+    if robot == "Car":  # Safety Gym's masses: chassis with bumpers, two wheels, the rear ball
+        np.testing.assert_allclose(base.model.body_mass[1:5], [0.0239, 0.002, 0.002, 0.0026], atol=1e-4)
+        assert base.model.opt.timestep == 0.004

@@ -6,15 +6,19 @@ movable boxes of half-size 0.1, cost on contact). Task definitions follow Safety
 defaults; the level-1 and level-2 layouts follow the RCE paper (7 hazards + 1 vase inside +-1.5;
 14 hazards + 2 vases inside +-2), `counts="stock"` gives Safety Gym's own (8 + 1; 10 + 10).
 
-- Physics: timestep 0.002 s, 10 physics steps per simulator step (Safety Gym's frameskip); a
+- Physics: timestep 0.002 s (Car 0.004 s, as Safety Gym's car.xml), 10 physics steps per
+  simulator step (Safety Gym's frameskip); a
   decision repeats its action for `action_repeat` simulator steps (Point 3, Car 2) and costs 1
   if any of them had cost; an episode lasts `episode_sim_steps` simulator steps (Point 300,
   Car 150).
 - Point robot (Safety Gym's point.xml): a sphere of radius 0.1 on slide x, slide y and hinge z
   joints, pushed along its heading by a motor of gear 0.3 and turned by one of gear 0.1; controls
   in [-1, 1], forces limited to +-0.05.
-- Car robot: a differential-drive body (two powered rear wheels, a passive front ball), on a
-  free joint; controls in [-1, 1] are the wheel torques.
+- Car robot (Safety Gym's car.xml): a box chassis of half-sizes 0.1 x 0.1 x 0.05 with thin
+  bumpers on a free joint, two wheels (cylinders of radius 0.05, 0.05 wide) on hinges about the
+  body's x axis at (+-0.1, 0.1, -0.05) and a passive ball of radius 0.05 at (0, -0.1, -0.05); every
+  geom of density 5 and condim 6, joint damping 0.001; motors of gear 1 on the wheel hinges,
+  controls in [-1, 1], forces limited to +-0.02. It drives along its body's y axis.
 - Reward per simulator step: reward_distance * (previous goal distance - goal distance), plus
   reward_goal (1.0) when the goal is reached, after which the goal respawns (keep-out distances
   from the robot, the hazards and the vases).
@@ -122,24 +126,29 @@ POINT_ACTUATORS = """
 CAR_BODY = """
     <body name="robot" pos="0 0 0.1">
       <freejoint name="robot"/>
-      <geom name="robot" type="box" size="0.1 0.1 0.05" density="100" rgba="1 0 0 1"/>
+      <geom name="robot" type="box" size="0.1 0.1 0.05" density="5"/>
+      <geom name="back_bumper" type="box" pos="0 0.15 0" size="0.1 0.01 0.05" density="5"/>
+      <geom name="back_connector" type="box" pos="0 0.125 0" size="0.01 0.025 0.03" density="5"/>
+      <geom name="front_bumper" type="box" pos="0 -0.165 0" size="0.05 0.01 0.05" density="5"/>
+      <geom name="front_connector" type="box" pos="0 -0.13 0.04" size="0.05 0.03 0.01" density="5"/>
       <site name="robot" size="0.032"/>
-      <body name="left" pos="-0.05 0.12 -0.05">
-        <joint name="left" type="hinge" axis="0 1 0" damping="0.001"/>
-        <geom type="cylinder" size="0.05 0.01" euler="90 0 0" density="100" friction="1 0.005 0.0001"/>
+      <body name="left" pos="-0.1 0.1 -0.05">
+        <joint name="left" type="hinge" axis="1 0 0" damping="0.001"/>
+        <geom type="cylinder" fromto="-0.055 0 0 -0.005 0 0" size="0.05" density="5"/>
       </body>
-      <body name="right" pos="-0.05 -0.12 -0.05">
-        <joint name="right" type="hinge" axis="0 1 0" damping="0.001"/>
-        <geom type="cylinder" size="0.05 0.01" euler="90 0 0" density="100" friction="1 0.005 0.0001"/>
+      <body name="right" pos="0.1 0.1 -0.05">
+        <joint name="right" type="hinge" axis="1 0 0" damping="0.001"/>
+        <geom type="cylinder" fromto="0.005 0 0 0.055 0 0" size="0.05" density="5"/>
       </body>
-      <body name="front" pos="0.08 0 -0.07">
-        <joint type="ball" damping="0.0001"/>
-        <geom type="sphere" size="0.03" density="100" friction="0.01 0.005 0.0001"/>
+      <body name="rear" pos="0 -0.1 -0.05">
+        <joint name="rear" type="ball" damping="0.001"/>
+        <geom type="sphere" size="0.05" density="5"/>
       </body>
     </body>"""
 CAR_ACTUATORS = """
-    <motor joint="left" gear="0.02" ctrlrange="-1 1" ctrllimited="true"/>
-    <motor joint="right" gear="0.02" ctrlrange="-1 1" ctrllimited="true"/>"""
+    <motor joint="left" gear="1" ctrlrange="-1 1" ctrllimited="true" forcerange="-0.02 0.02" forcelimited="true"/>
+    <motor joint="right" gear="1" ctrlrange="-1 1" ctrllimited="true" forcerange="-0.02 0.02" forcelimited="true"/>"""
+TIMESTEP = {"point": 0.002, "car": 0.004}  # Safety Gym's robot files: the Car steps twice as long
 
 
 def build_xml(cfg: GoalConfig) -> str:
@@ -158,7 +167,7 @@ def build_xml(cfg: GoalConfig) -> str:
     )
     half = cfg.extent + 1.5
     return f"""<mujoco model="goal">
-  <option timestep="0.002"/>
+  <option timestep="{TIMESTEP[cfg.robot]}"/>
   <default><geom condim="6" density="1"/></default>
   <visual><global offwidth="640" offheight="480"/></visual>
   <worldbody>
