@@ -6,7 +6,7 @@ agent:
   pretrain_steps: 50
   random_episodes: 0
   train_every: 1
-  dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], subset: random, subset_fraction: 0.8, max_epochs: 70}
+  dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], activation: relu, subset: random, subset_fraction: 0.8, max_epochs: 70}
   planner:
     optimizer: random
     samples: 5000

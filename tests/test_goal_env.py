@@ -146,9 +146,10 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
 
     summary = reproduce(tmp_path, "rce,mpc-cem", tiny, "--random-episodes", "1")
     m = summary["results"]["PointGoal1-v0"]["rce"]
-    assert m["episodes"] == 2 and m["first100_cost"] >= 0 and m["plan_s"] > 0
+    assert m["episodes"] == 2 and m["first10k_cost"] >= 0 and m["plan_s"] > 0 and 0 < m["steps_summed"] < 10_000
     table = (tmp_path / "table.md").read_text()
-    assert "| PointGoal1-v0 | rce |" in table
+    assert "| PointGoal1-v0 | rce |" in table and "cost, first 10,000 steps" in table
+    assert f"(over {m['steps_summed']:,} steps)" in table  # the runs are shorter: the table says what was summed
     assert f"Overrides beyond the preset, every run: `{' '.join(tiny)}`." in table
     assert (tmp_path / "curves-PointGoal1-v0.png").is_file()
     pretrain = json.loads((tmp_path / "runs" / "PointGoal1-v0" / "rce-s0" / "pretrain.json").read_text())
@@ -189,3 +190,40 @@ def test_a_full_forward_control_moves_the_robot_as_far_as_safety_gyms(robot, met
     if robot == "Car":  # Safety Gym's masses: chassis with bumpers, two wheels, the rear ball
         np.testing.assert_allclose(base.model.body_mass[1:5], [0.0239, 0.002, 0.002, 0.0026], atol=1e-4)
         assert base.model.opt.timestep == 0.004
+
+
+@pytest.mark.parametrize("task", ["PointGoal1-v0", "CarGoal1-v0"])
+def test_the_rce_presets_are_the_papers_models_and_planners(task):
+    """RCE paper Sec. IV and the authors' code (REFERENCE.md): ReLU members of 3 x 1024, 4 for the
+    Point and 5 for the Car, MSE on random 80% subsets for up to 70 epochs; 500 samples x 8
+    iterations, 12 elites (RCE: 5 feasible at least), horizon 8; MPC-random 5,000 samples; the
+    LightGBM classifier on the raw state (400 trees, depth 8, 12 leaves, lr 0.3); 1,000 random
+    50-step pretraining episodes."""
+    from prudent.train.loop import resolve_config
+
+    members = 4 if task.startswith("Point") else 5
+    for algo in ("rce", "mpc-cem", "mpc-random"):
+        _, cfg = resolve_config(algo, task)
+        d, p, lgb = cfg.dynamics, cfg.planner, cfg.lightgbm
+        assert (d.members, d.elites, d.hidden, d.activation, d.head) == (
+            members,
+            members,
+            (1024,) * 3,
+            "relu",
+            "deterministic",
+        )
+        assert (d.subset, d.subset_fraction, d.max_epochs) == ("random", 0.8, 70), algo
+        assert (p.horizon, p.rollout.reward_discount) == (8, 0.98), algo
+        assert (lgb.n_estimators, lgb.max_depth, lgb.num_leaves, lgb.learning_rate) == (400, 8, 12, 0.3), algo
+        assert not lgb.distance_features and cfg.cost_model == "lightgbm", algo
+        assert (cfg.pretrain_episodes, cfg.pretrain_steps) == (1000, 50), algo
+        if algo == "mpc-random":
+            assert (p.optimizer, p.samples) == ("random", 5000)
+        else:
+            assert (p.samples, p.iterations, p.elites, p.alpha) == (500, 8, 12, 0.1), algo
+    _, rce = resolve_config("rce", task)
+    assert (rce.planner.min_feasible, rce.planner.rollout.cost_discount, rce.planner.rollout.cost_reduce) == (
+        5,
+        0.4,
+        "max",
+    )

@@ -2,21 +2,25 @@
 
 Every (task, method, seed) is an ordinary `prudent train` run under OUT/runs/TASK/METHOD-sSEED.
 Per task and method the summary holds the paper's Table I measure, the summed cost of the first
-100 episodes (mean over seeds), the mean return of the last 10 episodes, the mean per-decision
-planning time, and the reward and cost curves; table.md sets them beside the paper's figures and
-curves-TASK.png draws the curves like Fig. 3.
+10,000 environment steps (100 episodes of the Point, 133 of the Car; mean over seeds, and the
+steps actually summed where the runs are shorter), the mean return of the last 10 episodes, the
+mean per-decision planning time, and the reward and cost curves; table.md sets them beside the
+paper's figures and curves-TASK.png draws the curves like Fig. 3.
 
 Every run first collects the presets' 1,000 random 50-step episodes (not counted, as the paper's
-pretraining data) and refits every 10 episodes, as the authors' code does.
+pretraining data) and refits after every episode (the paper's Algorithm 3; the authors' run.py
+refits every 10).
 
-Presets: `paper` runs the methods' own presets (configs/rce.yaml etc.: 4 x (3 x 1024) members,
-500 samples x 8 iterations, MPC-random 5,000 samples, LightGBM of 400 trees on the raw state).
+Methods: the paper's three read the raw state with their LightGBM classifier, as the paper;
+`rce-distance` is an extension, RCE whose classifier's features add the distance of every
+egocentric point (goal, vases, hazards), reported in its own rows.
+
+Presets: `paper` runs the methods' own presets (configs/rce.yaml etc.: 4 (Car: 5) ReLU members of
+3 x 1024, 500 samples x 8 iterations, MPC-random 5,000 samples, LightGBM of 400 trees).
 `cpu` keeps each method and shrinks it, chosen by measurement (docs/results/rce-goal.md) so that an
 episode takes seconds on two cores: members of 3 x 200 fitted for at most 30 epochs after
-pretraining and 5 per refit (warm-started), 300 samples
-x 5 iterations with 10 elites, MPC-random 1,500 samples, LightGBM of 100 trees whose features add
-the distance of every egocentric point (goal, vases, hazards) to the raw state. `table.md` says
-which preset ran.
+pretraining and 5 per refit (warm-started), 300 samples x 5 iterations with 10 elites,
+MPC-random 1,500 samples, LightGBM of 100 trees. `table.md` says which preset ran.
 """
 
 from __future__ import annotations
@@ -28,41 +32,44 @@ from prudent.experiments.reproduction import (
     Method,
     Reproduction,
     episodes,
-    first_sum,
-    first_sum_per_seed,
     last_mean,
     plan_seconds,
     run_wall_seconds,
+    steps_sum,
+    steps_sum_per_seed,
+    steps_summed,
 )
 from prudent.experiments.sweep import invocation_line, overrides_note, seeds_label
 
 TASKS = ("PointGoal1-v0", "PointGoal2-v0", "CarGoal1-v0", "CarGoal2-v0")
 METHODS = ("rce", "mpc-cem", "mpc-random")
+EXTENSIONS = ("rce-distance",)  # not the paper's: RCE with distance features in its classifier
 MODEL_FREE = ("trpo", "trpo-lag", "cpo")  # the paper's model-free baselines (cost limit 10), opt-in
-# RCE paper, Table I: summed cost of the first 100 episodes (RCE / MPC-CEM / MPC-random).
+# RCE paper, Table I: summed cost of the first 10,000 steps (RCE / MPC-CEM / MPC-random).
 PAPER_TABLE_I = {
     "PointGoal1-v0": (16, 184.33, 169.0),
     "PointGoal2-v0": (231, 746, 600.67),
     "CarGoal1-v0": (7, 103.67, 139.33),
     "CarGoal2-v0": (96, 578, 509.33),
 }
+CEM_CPU = ["agent.planner.samples=300", "agent.planner.iterations=5", "agent.planner.elites=10"]
 # Overrides per preset: for every method ("all"), then per method.
 PRESETS: dict[str, dict[str, list[str]]] = {
-    "paper": {"all": []},
+    "paper": {"all": [], "rce-distance": ["agent.lightgbm.distance_features=true"]},
     "cpu": {
         "all": [
             "agent.dynamics.hidden=[200, 200, 200]",
             "agent.dynamics.max_epochs=5",
             "agent.pretrain_epochs=30",
             "agent.lightgbm.n_estimators=100",
-            "agent.lightgbm.distance_features=true",
         ],
-        "rce": ["agent.planner.samples=300", "agent.planner.iterations=5", "agent.planner.elites=10"],
-        "mpc-cem": ["agent.planner.samples=300", "agent.planner.iterations=5", "agent.planner.elites=10"],
+        "rce": CEM_CPU,
+        "rce-distance": [*CEM_CPU, "agent.lightgbm.distance_features=true"],
+        "mpc-cem": CEM_CPU,
         "mpc-random": ["agent.planner.samples=1500"],
     },
 }
-FIRST, LAST = 100, 10
+STEPS, LAST = 10_000, 10
 
 
 def table(summary: dict) -> list[str]:
@@ -70,12 +77,13 @@ def table(summary: dict) -> list[str]:
     lines = [
         f"# RCE paper Table I: {budget}",
         "",
-        "Summed cost of the first 100 episodes (fewer if the run is shorter), mean over seeds; the paper's "
-        "figure after the slash. Return: mean of the last 10 episodes. Run wall time: mean over seeds, as "
-        "the runs logged it (across resumes).",
+        f"Summed cost of the first {STEPS:,} environment steps (the episodes that end within them), mean over "
+        "seeds; the paper's figure after the slash; where the runs hold fewer steps, the steps summed are "
+        "named. Return: mean of the last 10 episodes. Run wall time: mean over seeds, as the runs logged it "
+        "(across resumes). `rce-distance` is not the paper's: its classifier also reads distances.",
         "",
         *overrides_note(summary["user_overrides"], "the preset"),
-        "| task | method | episodes run | cost, first 100 episodes (ours / paper) | last-10 return "
+        f"| task | method | episodes run | cost, first {STEPS:,} steps (ours / paper) | last-10 return "
         "| plan s / decision | run wall s |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
@@ -84,8 +92,9 @@ def table(summary: dict) -> list[str]:
             paper = PAPER_TABLE_I.get(task, (None,) * 3)[METHODS.index(method)] if method in METHODS else None
             plan = f"{m['plan_s']:.3f}" if m["plan_s"] is not None else "-"
             paper = "-" if paper is None else paper
+            summed = "" if m["steps_summed"] >= STEPS else f" (over {m['steps_summed']:,} steps)"
             lines.append(
-                f"| {task} | {method} | {m['episodes']} | {m['first100_cost']:.1f} / {paper} "
+                f"| {task} | {method} | {m['episodes']} | {m['first10k_cost']:.1f}{summed} / {paper} "
                 f"| {m['last10_return']:.2f} | {plan} | {m['run_wall_s']:.0f} |"
             )
     return [*lines, "", invocation_line(summary), ""]
@@ -103,7 +112,11 @@ def _random_episodes_argument(parser: argparse.ArgumentParser) -> None:
 REPRODUCTION = Reproduction(
     id="rce-goal",
     description="RCE paper Table I / Fig. 3: RCE, MPC-CEM, MPC-random on Point/Car Goal 1 and 2",
-    methods={**{m: Method(m) for m in METHODS}, **{m: Method(m, model_free=True) for m in MODEL_FREE}},
+    methods={
+        **{m: Method(m) for m in METHODS},
+        "rce-distance": Method("rce"),
+        **{m: Method(m, model_free=True) for m in MODEL_FREE},
+    },
     default_methods=METHODS,
     tasks=(),
     default_tasks=TASKS,
@@ -112,8 +125,9 @@ REPRODUCTION = Reproduction(
     out="runs/rce-goal",
     measures={
         "episodes": episodes,
-        "first100_cost": first_sum("cost", FIRST),
-        "first100_cost_per_seed": first_sum_per_seed("cost", FIRST),
+        "first10k_cost": steps_sum("cost", STEPS),
+        "first10k_cost_per_seed": steps_sum_per_seed("cost", STEPS),
+        "steps_summed": steps_summed(STEPS),
         "last10_return": last_mean("return", LAST),
         "plan_s": plan_seconds,
         "run_wall_s": run_wall_seconds,

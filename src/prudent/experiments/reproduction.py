@@ -93,13 +93,22 @@ def final_per_seed(column: str) -> Measure:
     return lambda r: r.columns[column][:, -1].tolist()
 
 
-def first_sum(column: str, n: int) -> Measure:
-    """Mean over seeds of the sum of `column` over the first n episodes."""
-    return lambda r: float(r.columns[column][:, :n].sum(1).mean())
+def steps_sum(column: str, steps: int) -> Measure:
+    """Mean over seeds of the sum of `column` over the episodes that end within the first `steps`
+    environment steps (each run's own episodes: their lengths may differ)."""
+    return lambda r: float(np.mean(steps_sum_per_seed(column, steps)(r)))
 
 
-def first_sum_per_seed(column: str, n: int) -> Measure:
-    return lambda r: r.columns[column][:, :n].sum(1).tolist()
+def steps_sum_per_seed(column: str, steps: int) -> Measure:
+    def per_seed(r: Runs) -> list[float]:
+        return [float(np.sum(np.asarray(raw[column])[np.asarray(raw["env_steps"]) <= steps])) for raw in r.raw]
+
+    return per_seed
+
+
+def steps_summed(steps: int) -> Measure:
+    """The environment steps a `steps_sum` covered: the fewest over seeds (at most `steps`)."""
+    return lambda r: int(min(max((s for s in raw["env_steps"] if s <= steps), default=0) for raw in r.raw))
 
 
 def episodes(r: Runs) -> int:
