@@ -198,7 +198,7 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     assert results["cmbpo"]["env_steps"] == 2000 and results["cpo"]["env_steps"] == 1600
     assert results["cmbpo"]["epoch_seconds"]["update"] > 0 and results["cpo"]["epoch_seconds"] is None
     table = (tmp_path / "table.md").read_text()
-    assert "| HalfCheetahSafe-v0 @ 3000 | cmbpo | 2000 |" in table and "not reached / 58 |" in table
+    assert "| HalfCheetahSafe-v0 @ 3000 | cmbpo | 2000 |" in table and "not reached / 58 | - | not reached |" in table
     assert "| HalfCheetahSafe-v0 @ 3000 | cpo | 1600 |" in table and "not reached / 100 |" in table
     assert (tmp_path / "curves-HalfCheetahSafe-v0.png").is_file()
     config = (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "config.yaml").read_text()

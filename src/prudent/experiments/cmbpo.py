@@ -64,9 +64,10 @@ PRESETS: dict[str, dict[str, list[str]]] = {
 }
 
 
-def to_target(r: Runs) -> dict:
-    """Table I's measure per seed (module docstring) and its mean over the seeds that got there."""
-    target = PAPER_TABLE_I[r.task][0]
+def to_target(r: Runs, fraction: float = 1.0) -> dict:
+    """Table I's measure per seed (module docstring) and its mean over the seeds that got there;
+    `fraction` of the paper's target return (a milestone on the way, for short budgets)."""
+    target = fraction * PAPER_TABLE_I[r.task][0]
     per_seed = []
     for raw in r.raw:
         ret, cost, steps = (np.asarray(raw[k]) for k in ("return", "cost", "env_steps"))
@@ -109,13 +110,14 @@ def table(summary: dict) -> list[str]:
         f"Cost to target: the cumulative cost (thousands) of every real episode up to the first {WINDOW}-episode "
         f"window whose mean return reaches the target and whose mean cost is within {COST_LIMIT:g}, mean over the "
         "seeds that got there (how many in brackets); 'not reached' within the run's budget otherwise. Return and "
-        f"cost: mean of the last {LAST} episodes; violations: episodes over the limit. Seconds per policy epoch: "
+        f"cost: mean of the last {LAST} episodes; violations: episodes over the limit. Half the target: the same "
+        "measure at half the target return, a milestone short budgets reach. Seconds per policy epoch: "
         "model fit (over all epochs, refits included) / rollouts / policy update.",
         "",
         *overrides_note(summary["user_overrides"], "the preset"),
         "| task | method | env steps | return | cost | violations | cost to target, ours / paper | env steps to "
-        "target | s / epoch: fit, rollouts, update | run wall s |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "target | cost, env steps to half the target | s / epoch: fit, rollouts, update | run wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for task, by_method in summary["results"].items():
         target, paper = PAPER_TABLE_I[task]
@@ -123,12 +125,16 @@ def table(summary: dict) -> list[str]:
             t = m["to_target"]
             ours = f"{_thousands(t['cost'])} ({t['reached']})" if t["reached"] else "not reached"
             steps = f"{t['env_steps']:.0f}" if t["reached"] else "-"
+            half = m["to_half_target"]
+            halfway = "not reached"
+            if half["reached"]:
+                halfway = f"{_thousands(half['cost'])}, {half['env_steps']:.0f} ({half['reached']})"
             sec = m["epoch_seconds"]
             seconds = f"{sec['fit']:.1f}, {sec['rollout']:.1f}, {sec['update']:.1f}" if sec else "-"
             lines.append(
                 f"| {task} @ {target} | {method} | {m['env_steps']:.0f} | {m['last10_return']:.1f} "
                 f"| {m['last10_cost']:.1f} | {m['violations']:.1f} | {ours} / {paper.get(method, '-')} | {steps} "
-                f"| {seconds} | {m['run_wall_s']:.0f} |"
+                f"| {halfway} | {seconds} | {m['run_wall_s']:.0f} |"
             )
     return [*lines, "", invocation_line(summary), ""]
 
@@ -160,6 +166,7 @@ REPRODUCTION = Reproduction(
         "last10_cost": last_mean("cost", LAST),
         "violations": final("cum_violations"),
         "to_target": to_target,
+        "to_half_target": lambda r: to_target(r, 0.5),
         "epoch_seconds": epoch_seconds,
         "run_wall_s": run_wall_seconds,
     },
