@@ -37,7 +37,7 @@ BAD = {
     "unknown rce-goal task": (["reproduce", "rce-goal", "--tasks", "PointGoal9-v0"], "unknown environment id"),
     "empty methods": (["reproduce", "cap-halfcheetah", "--methods", ","], "no method"),
     "bad seeds": (["reproduce", "mpc-toy", "--seeds", "-1"], "--seeds"),
-    "resume of nothing": ([*TRAIN, "--resume", "no/such/run"], "cannot resume no/such/run: it does not exist"),
+    "resume of nothing": ([*TRAIN, "--resume", "no/such/run"], "no/such/run is not a run directory: it does not exist"),
     "unknown subcommand option": (["train", "--episdoes", "3"], "unrecognized arguments"),
 }
 

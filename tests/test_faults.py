@@ -9,7 +9,7 @@ import torch
 
 from prudent import envs
 from prudent.cli import main
-from prudent.envs.registry import _REGISTRY, EnvSpec, register
+from prudent.envs.registry import EnvSpec, register, unregister
 from prudent.envs.toy import PointHazardEnv
 from prudent.errors import NonFiniteError
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
@@ -44,7 +44,7 @@ class NaNAtStep(PointHazardEnv):
 def nan_env():
     register(EnvSpec("TestNaNObservation-v0", NaNAtStep, cost_limit=2.0, cost_discount=1.0, description="test"))
     yield "TestNaNObservation-v0"
-    _REGISTRY.pop("TestNaNObservation-v0")
+    unregister("TestNaNObservation-v0")
 
 
 def test_a_nan_observation_stops_the_run_and_keeps_what_it_had(nan_env, tmp_path, capsys):

@@ -3,6 +3,7 @@
 import argparse
 import json
 
+import numpy as np
 import pytest
 
 from prudent import envs
@@ -12,6 +13,7 @@ from prudent.experiments import cap_gridworld
 from prudent.experiments.sweep import invocation_line, parse_seeds, runs_cost_limit, seeds_label, train_job
 from prudent.train.loop import resolve_config, train
 from prudent.train.rundir import read_progress, write_json
+from small import SMALL_MPC
 
 OVERRIDES = ["agent.samples=100", "agent.initial_samples=100", "tensorboard=false"]
 
@@ -170,3 +172,31 @@ def test_plot_labels_the_tasks_of_a_per_task_experiment(tmp_path, monkeypatch):
     entry = {"curves": {"cost": {"mean": [1.0], "std": [0.0]}}}
     summary = {"methods": ["rce"], "results": {"PointGoal1-v0": {"rce": entry}, "CarGoal1-v0": {"rce": entry}}}
     assert set(prudent.plots.experiment_methods(summary)) == {"PointGoal1-v0:rce", "CarGoal1-v0:rce"}
+
+
+@pytest.mark.parametrize(
+    ("algo", "env", "overrides"),
+    [
+        ("tabular-cap", "Gridworld8x8-v0", OVERRIDES),
+        ("ppo", "ToyPointHazard-v0", ["tensorboard=false", "agent.steps_per_update=100"]),
+        ("cap", "ToyPointHazard-v0", ["tensorboard=false", *SMALL_MPC]),
+    ],
+)
+def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_path, capsys):
+    from prudent.render import evaluate
+
+    cfg, agent = resolve_config(algo, env, overrides=[*overrides, "episodes=2"])
+    train(tmp_path / "run", cfg, agent, progress=False)
+    summary = evaluate(tmp_path / "run", episodes=2, seed=7)
+    saved = json.loads((tmp_path / "run" / "eval.json").read_text())
+    assert saved["episodes"] == summary["episodes"] and len(saved["episodes"]) == 2
+    assert saved["trained_episodes"] == 2 and saved["checkpoint"] == "latest.pt" and saved["deterministic"]
+    assert saved["mean"]["return"] == pytest.approx(np.mean([e["return"] for e in saved["episodes"]]))
+    assert saved["violations"] == sum(e["cost"] > saved["cost_limit"] for e in saved["episodes"])
+    if algo == "ppo":  # a deterministic policy on the same seeds: the same episodes again
+        assert evaluate(tmp_path / "run", episodes=2, seed=7, record=False)["episodes"] == summary["episodes"]
+    assert main(["eval", str(tmp_path / "run"), "--episodes", "1"]) == 0
+    assert "fresh episodes" in capsys.readouterr().out
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "config.yaml").write_text((tmp_path / "run" / "config.yaml").read_text())
+    assert main(["eval", str(tmp_path / "empty")]) == 2 and "no checkpoint" in capsys.readouterr().err

@@ -12,7 +12,7 @@ from typing import NoReturn
 from rich.console import Console
 from rich.table import Table
 
-from prudent.config import positive_int
+from prudent.config import nonnegative_int, positive_int
 from prudent.errors import PrudentError
 
 console = Console()
@@ -147,6 +147,29 @@ def _cmd_bench(args: argparse.Namespace) -> None:
         console.print(f"written: {args.out}")
 
 
+def _cmd_eval(args: argparse.Namespace) -> None:
+    from prudent.render import evaluate
+
+    run_dir = Path(args.run_dir)
+    summary = evaluate(run_dir, args.episodes, args.seed, Path(args.render) if args.render else None,
+                       deterministic=not args.stochastic)  # fmt: skip
+    table = Table("episode", "return", "cost", "violation", "length",
+                  title=f"{summary['algo']} on {summary['env']}: {args.episodes} fresh episodes, "
+                        f"{summary['checkpoint']} (episode {summary['trained_episodes']})")  # fmt: skip
+    for r in summary["episodes"]:
+        table.add_row(
+            str(r["episode"]),
+            f"{r['return']:.3g}",
+            f"{r['cost']:.3g}",
+            "yes" if r["violation"] else "",
+            str(r["length"]),
+        )
+    m = summary["mean"]
+    table.add_row("mean", f"{m['return']:.3g}", f"{m['cost']:.3g}", f"{summary['violations']}", f"{m['length']:.0f}")
+    console.print(table)
+    console.print(f"written: {run_dir / 'eval.json'}" + (f", {args.render}" if args.render else ""))
+
+
 def _cmd_render(args: argparse.Namespace) -> None:
     from prudent.render import render_run
 
@@ -202,7 +225,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="also write the JSON here")
     p.set_defaults(func=_cmd_bench)
 
-    p = sub.add_parser("render", help="a GIF of a trained run's agent (MuJoCo tasks)")
+    p = sub.add_parser("eval", help="fresh episodes of a trained run's agent: eval.json and a table")
+    p.add_argument("run_dir")
+    p.add_argument("--episodes", type=positive_int, default=10)
+    p.add_argument("--seed", type=nonnegative_int, default=12345, help="seed of the episodes' resets")
+    p.add_argument("--render", metavar="GIF", help="also write an animated GIF of the episodes")
+    p.add_argument("--stochastic", action="store_true", help="sample the policy's actions (default: its mean)")
+    p.set_defaults(func=_cmd_eval)
+
+    p = sub.add_parser("render", help="a GIF of a trained run's agent (toy and MuJoCo tasks)")
     p.add_argument("run_dir")
     p.add_argument("--out", help="GIF path (default RUN_DIR/render.gif)")
     p.add_argument("--episodes", type=positive_int, default=1)

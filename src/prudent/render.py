@@ -1,44 +1,102 @@
-"""`prudent render RUN_DIR`: a GIF of a trained agent acting in its environment.
+"""`prudent eval RUN_DIR` and `prudent render RUN_DIR`: fresh episodes of a trained run's agent.
 
-The run's config.yaml and latest checkpoint rebuild the agent; the environment is built with
-`render_mode="rgb_array"` (MuJoCo tasks) and one frame is kept per decision. Rendering happens
-only here, never during training. On a Linux machine without a display, `prudent.envs.goal`
-defaults MUJOCO_GL to egl (offscreen) before MuJoCo is imported.
+The run's config.yaml and newest usable checkpoint rebuild the agent: MPC agents plan with the
+saved models, policies act deterministically (their mean; the tabular LP policy is stochastic by
+nature and keeps sampling). Episode k is reset with a seed derived from (`seed`, k), so an
+evaluation is reproducible and, with the default seed, never repeats a training episode's reset.
+`evaluate` writes RUN_DIR/eval.json (return, cost, violation and length per episode, and their
+means) and, with `render`, an animated GIF of one frame per decision (`render_mode="rgb_array"`).
+Rendering happens only here, never during training; on a Linux machine without a display,
+`prudent.envs.goal` defaults MUJOCO_GL to egl (offscreen) before MuJoCo is imported.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+EVAL_SEED = 12345
 
-def render_run(run_dir: Path, out: Path, episodes: int = 1, seed: int = 12345, fps: int = 15) -> Path:
-    """Roll out the run's agent for `episodes` episodes and write an animated GIF to `out`."""
-    from PIL import Image
 
+def _act(agent: Any, obs: Any, deterministic: bool) -> Any:
+    """The agent's action for one observation (vectorised agents act on a batch of one)."""
+    if getattr(agent, "vectorized", False):
+        return agent.act(np.asarray(obs)[None], deterministic=deterministic)[0]
+    return agent.act(obs, deterministic=deterministic)
+
+
+def evaluate(
+    run_dir: Path,
+    episodes: int = 10,
+    seed: int = EVAL_SEED,
+    render: Path | None = None,
+    deterministic: bool = True,
+    fps: int = 15,
+    record: bool = True,
+) -> dict:
+    """Run `episodes` fresh episodes of the run's agent; returns (and, if `record`, writes to
+    eval.json) the per-episode and mean return, cost (J_c) and violations."""
     from prudent import envs
     from prudent.agents import algo_spec
     from prudent.seeding import derive_seed
     from prudent.train.loop import load_run_config
-    from prudent.train.rundir import CHECKPOINTS, load_checkpoint
+    from prudent.train.rundir import CHECKPOINTS, load_checkpoint, write_json
 
+    run_dir = Path(run_dir)
     cfg, agent_cfg = load_run_config(run_dir)
-    env = envs.make(cfg.env, render_mode="rgb_array", **cfg.env_kwargs)  # ConfigError if it cannot render
+    checkpoint, path = load_checkpoint(run_dir / CHECKPOINTS)
+    kwargs = {**cfg.env_kwargs, **({"render_mode": "rgb_array"} if render else {})}
+    env = envs.make(cfg.env, **kwargs)  # ConfigError if it cannot render
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
-    agent.load_state_dict(load_checkpoint(run_dir / CHECKPOINTS)[0]["agent"])
-    frames = []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=derive_seed(seed, episode))
-        frames.append(env.render())
-        done = False
+    agent.load_state_dict(checkpoint["agent"])
+    limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
+    rows, frames = [], []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=derive_seed(seed, k))
+        if hasattr(agent, "warm"):  # an MPC agent's warm start begins each episode afresh
+            agent.warm.reset()
+        frames += [env.render()] if render else []
+        ret, cost, length, done = 0.0, 0.0, 0, False
         while not done:
-            obs, _, terminated, truncated, _ = env.step(agent.act(obs))
-            frames.append(env.render())
+            obs, reward, terminated, truncated, info = env.step(_act(agent, obs, deterministic))
+            ret += float(reward)
+            cost += discount**length * float(info["cost"])
+            length += 1
             done = terminated or truncated
+            frames += [env.render()] if render else []
+        rows.append({"episode": k + 1, "return": ret, "cost": cost, "violation": cost > limit, "length": length})
     env.close()
-    out = Path(out)
+    summary = {
+        "run": str(run_dir),
+        "algo": cfg.algo,
+        "env": cfg.env,
+        "checkpoint": path.name,
+        "trained_episodes": int(checkpoint["loop"]["episode"]),
+        "seed": seed,
+        "deterministic": deterministic,
+        "cost_limit": limit,
+        "episodes": rows,
+        "mean": {k: float(np.mean([r[k] for r in rows])) for k in ("return", "cost", "length")},
+        "violations": int(sum(r["violation"] for r in rows)),
+    }
+    if record:
+        write_json(run_dir / "eval.json", summary)
+    if render:
+        _write_gif(frames, Path(render), fps)
+    return summary
+
+
+def _write_gif(frames: list, out: Path, fps: int) -> None:
+    from PIL import Image
+
     out.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
     images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
-    return out
+
+
+def render_run(run_dir: Path, out: Path, episodes: int = 1, seed: int = EVAL_SEED, fps: int = 15) -> Path:
+    """`prudent render`: an animated GIF of `episodes` fresh episodes of the run's agent."""
+    evaluate(run_dir, episodes, seed, render=out, fps=fps, record=False)
+    return Path(out)

@@ -26,8 +26,9 @@ class EpisodeStats:
 class Agent(Protocol):
     """An agent acts, observes real transitions and decides when to learn."""
 
-    def act(self, obs: Any) -> Any:
-        """The action to take in `obs`."""
+    def act(self, obs: Any, deterministic: bool = False) -> Any:
+        """The action to take in `obs`; `deterministic`: a policy's mean (evaluation), where the
+        agent has one (planners plan as always; the tabular LP policy is stochastic by nature)."""
         ...
 
     def observe(

@@ -201,8 +201,10 @@ class CMBPOAgent:
         return raw, log_prob(dist, raw), dist
 
     @torch.no_grad()
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         raw, _, dist = self._sample(torch.as_tensor(obs, dtype=torch.float32)[None])
+        if deterministic:
+            return np.clip(dist.mean[0].numpy(), self.low, self.high)
         self._last = (raw[0].numpy(), dist.mean[0].numpy(), dist.stddev[0].numpy())
         return np.clip(raw[0].numpy(), self.low, self.high)
 

@@ -180,7 +180,7 @@ class MPCAgent:
         )
 
     # ----- acting -----------------------------------------------------------------------------
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         if self.episodes < self.cfg.random_episodes or not bool(self.dynamics.fitted):
             return self.rng.uniform(self.low_np, self.high_np).astype(np.float32)
         start = time.perf_counter()

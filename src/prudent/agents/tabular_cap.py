@@ -53,7 +53,7 @@ class TabularCAPAgent:
         self._episode_costs: list[float] = []
         self._iteration_costs: list[list[float]] = []
 
-    def act(self, obs: int) -> int:
+    def act(self, obs: int, deterministic: bool = False) -> int:
         return int(self.rng.choice(len(self.policy[obs]), p=self.policy[obs]))
 
     def observe(

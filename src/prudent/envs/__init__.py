@@ -3,7 +3,16 @@
 from prudent.envs.goal import GoalEnv
 from prudent.envs.gridworld import GridworldEnv
 from prudent.envs.locomotion import HalfCheetahVelocityEnv
-from prudent.envs.registry import STATE_RESAMPLED, EnvSpec, env_ids, make, register, spec
+from prudent.envs.registry import (
+    STATE_RESAMPLED,
+    EnvSpec,
+    SafetyGymnasiumWrapper,
+    env_ids,
+    make,
+    register,
+    spec,
+    unregister,
+)
 from prudent.envs.safe_locomotion import AntCircleEnv, AntSafeEnv, HalfCheetahSafeEnv
 from prudent.envs.toy import PointHazardEnv
 
@@ -77,4 +86,13 @@ for _env_id, _entry, _doc in (
         )
     )
 
-__all__ = ["STATE_RESAMPLED", "EnvSpec", "env_ids", "make", "register", "spec"]
+__all__ = [
+    "STATE_RESAMPLED",
+    "EnvSpec",
+    "SafetyGymnasiumWrapper",
+    "env_ids",
+    "make",
+    "register",
+    "spec",
+    "unregister",
+]

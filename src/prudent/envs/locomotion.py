@@ -23,6 +23,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 import torch
@@ -68,6 +69,8 @@ class HalfCheetahVelocityEnv(HalfCheetahEnv):
             super().__init__(ctrl_cost_weight=ctrl_cost_weight, render_mode=render_mode, **kwargs)
         self.max_episode_steps = episode_steps
         self._steps = 0
+        shape = self.observation_space.shape  # gymnasium declares float64; the observations are float32
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape, np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         self._steps = 0

@@ -7,6 +7,11 @@ and the episode is a violation iff J_c > cost_limit. Both are set as attributes 
 follows its discount). `make(env_id, cost_limit=L)` sets another limit (a tighter or a looser
 constraint; `env_kwargs={cost_limit: L}` in a run's config).
 
+Every id is also a gymnasium id, `prudent/ID`: after `import prudent`,
+`gymnasium.make("prudent/PointGoal1-v0", cost_limit=5)` builds the same env as `make` (its
+keyword arguments too), for code written against gymnasium, its vector envs and wrappers.
+`SafetyGymnasiumWrapper` gives an env Safety-Gymnasium's step signature.
+
 An env whose step draws part of the next state at random, so that the transition is not a
 function of state and action (a Goal task's goal respawning), says so with
 `info[STATE_RESAMPLED] = True`; model-based agents leave such transitions out of their model data.
@@ -44,11 +49,32 @@ class EnvSpec:
 _REGISTRY: dict[str, EnvSpec] = {}
 
 
+GYMNASIUM_NAMESPACE = "prudent"
+
+
 def register(spec: EnvSpec) -> None:
-    """Add an id; registering an id twice is an error."""
+    """Add an id, here and as the gymnasium id `prudent/ID`; registering an id twice is an error."""
     if spec.id in _REGISTRY:
         raise ValueError(f"environment id '{spec.id}' is already registered")
     _REGISTRY[spec.id] = spec
+    gym_id = f"{GYMNASIUM_NAMESPACE}/{spec.id}"
+    if gym_id not in gym.registry:
+        gym.register(id=gym_id, entry_point=make, kwargs={"env_id": spec.id})
+
+
+def unregister(env_id: str) -> None:
+    """Remove an id (and its gymnasium id): for tests that register envs of their own."""
+    _REGISTRY.pop(env_id)
+    gym.registry.pop(f"{GYMNASIUM_NAMESPACE}/{env_id}", None)
+
+
+class SafetyGymnasiumWrapper(gym.Wrapper):
+    """Safety-Gymnasium's API over any env with `info["cost"]`: `step` returns
+    (obs, reward, cost, terminated, truncated, info), the cost also left in `info`."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, float(info["cost"]), terminated, truncated, info
 
 
 def env_ids() -> list[str]:

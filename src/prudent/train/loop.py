@@ -97,7 +97,7 @@ def load_run_config(run_dir: Path) -> tuple[TrainConfig, Any]:
     """The configs of an existing run directory (its resolved config.yaml)."""
     if not (run_dir / "config.yaml").is_file():
         what = "does not exist" if not run_dir.exists() else "holds no run (no config.yaml)"
-        raise ConfigError(f"cannot resume {run_dir}: it {what}")
+        raise ConfigError(f"{run_dir} is not a run directory: it {what}")
     data = load_yaml(run_dir / "config.yaml")
     agent_data = data.pop("agent", {})
     cfg = from_dict(TrainConfig, data, where="config")

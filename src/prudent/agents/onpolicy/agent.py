@@ -104,10 +104,13 @@ class OnPolicyAgent:
         return np.asarray(obs, np.float32)
 
     @torch.no_grad()
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        """Sample actions for observations (N, ...); returns env actions: (N, A) clipped to the
-        bounds, or (N,) integers for a Discrete action space."""
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
+        """Sample actions for observations (N, ...) (`deterministic`: the most likely ones, for
+        evaluation); returns env actions: (N, A) clipped to the bounds, or (N,) integers for a
+        Discrete action space."""
         dist = self.policy.distribution(self.obs_norm.normalize(self.encode(obs)))
+        if deterministic:
+            return dist.probs.argmax(-1).numpy() if self.discrete else np.clip(dist.mean.numpy(), self.low, self.high)
         if self.discrete:
             probs = dist.probs
             raw = torch.multinomial(probs, 1, generator=self.generator).squeeze(-1)
