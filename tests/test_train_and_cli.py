@@ -152,7 +152,7 @@ def test_env_kwargs_cost_limit_sets_the_limit_runs_are_scored_under(tmp_path):
     ],
 )
 def test_plot_of_an_experiment_draws_its_cost_limit(summary, tmp_path, monkeypatch):
-    import prudent.plots
+    import prudent.plotting
 
     drawn = {}
 
@@ -160,18 +160,18 @@ def test_plot_of_an_experiment_draws_its_cost_limit(summary, tmp_path, monkeypat
         drawn.update(curves=curves, hlines=hlines)
         return out
 
-    monkeypatch.setattr(prudent.plots, "plot_panels", fake_panels)
+    monkeypatch.setattr(prudent.plotting, "plot_panels", fake_panels)
     write_json(tmp_path / "summary.json", summary)
     assert main(["plot", str(tmp_path), "--metrics", "cost", "--out", str(tmp_path / "c.png")]) == 0
     assert drawn["hlines"] == {"cost": 2.0} and len(drawn["curves"]) == 1
 
 
 def test_plot_labels_the_tasks_of_a_per_task_experiment(tmp_path, monkeypatch):
-    import prudent.plots
+    import prudent.plotting
 
     entry = {"curves": {"cost": {"mean": [1.0], "std": [0.0]}}}
     summary = {"methods": ["rce"], "results": {"PointGoal1-v0": {"rce": entry}, "CarGoal1-v0": {"rce": entry}}}
-    assert set(prudent.plots.experiment_methods(summary)) == {"PointGoal1-v0:rce", "CarGoal1-v0:rce"}
+    assert set(prudent.plotting.experiment_methods(summary)) == {"PointGoal1-v0:rce", "CarGoal1-v0:rce"}
 
 
 @pytest.mark.parametrize(

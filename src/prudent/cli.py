@@ -121,7 +121,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> None:
 
 
 def _cmd_plot(args: argparse.Namespace) -> None:
-    from prudent.plots import plot_dirs
+    from prudent.plotting import plot_dirs
 
     metrics = [m.strip() for m in args.metrics.split(",") if m.strip()]
     path = plot_dirs([Path(d) for d in args.dirs], metrics, Path(args.out))

@@ -1,7 +1,10 @@
-"""Training-curve figures: mean and a band (one std) per method, one panel per metric."""
+"""Every figure: training curves as mean and a band (one std) per method, one panel per metric
+(`plot_panels`), and `prudent plot` of run directories (progress.csv) and experiment directories
+(summary.json) (`plot_dirs`)."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,6 +14,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+
+from prudent.errors import ConfigError
+from prudent.train.rundir import read_progress
 
 
 @dataclass(frozen=True)
@@ -62,3 +68,79 @@ def plot_panels(
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def _label(path: Path, taken: dict) -> str:
+    label = path.name or str(path)
+    return label if label not in taken else str(path)
+
+
+def experiment_methods(summary: dict) -> dict[str, dict]:
+    """Label -> per-method entry (with its `curves`) of an experiment's summary.json: its
+    `methods` or `results` mapping, or a `results` mapping per task (labels `TASK:method`)."""
+    for key in ("methods", "results"):
+        entries = summary.get(key)
+        if not isinstance(entries, dict) or not entries:
+            continue
+        if all(isinstance(m, dict) and "curves" in m for m in entries.values()):
+            return entries
+        nested = {
+            f"{task}:{name}": m
+            for task, by_method in entries.items()
+            if isinstance(by_method, dict)
+            for name, m in by_method.items()
+            if isinstance(m, dict) and "curves" in m
+        }
+        if nested:
+            return nested
+    return {}
+
+
+def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path) -> Path:
+    """One panel per metric; a line per run directory, or per method of an experiment directory.
+    The cost panel draws the cost limit (or the gridworld's threshold) where all the directories
+    share one, as the experiments' own figures do."""
+    curves: dict[str, dict[str, Curve]] = {}
+    limits: set[float] = set()
+    xlabel = "env steps"
+    for d in dirs:
+        if (d / "progress.csv").is_file():
+            cols = read_progress(d / "progress.csv")
+            missing = [m for m in metrics if m not in cols]
+            if missing:
+                raise ConfigError(f"{d}/progress.csv has no column {missing[0]!r}; columns: {', '.join(cols)}")
+            x = np.array(cols["env_steps"])
+            curves[_label(d, curves)] = {m: Curve(x, np.array(cols[m])) for m in metrics}
+            limits.add(_read_summary(d).get("cost_limit"))
+        elif (d / "summary.json").is_file():
+            summary = _read_summary(d)
+            methods = experiment_methods(summary)
+            if not methods:
+                raise ConfigError(f"{d}/summary.json holds no per-method curves")
+            xlabel = summary.get("x_label", "iteration")
+            limits.add(summary.get("cost_limit", summary.get("cost_threshold")))
+            for name, m in methods.items():
+                by_metric = {}
+                for metric in metrics:
+                    c = m.get("curves", {}).get(metric)
+                    if c is not None:
+                        mean = np.array(c["mean"])
+                        by_metric[metric] = Curve(np.arange(1, len(mean) + 1), mean, np.array(c["std"]))
+                curves[f"{d.name}:{name}" if len(dirs) > 1 else name] = by_metric
+        else:
+            raise ConfigError(
+                f"{d} is neither a run directory (progress.csv) nor an experiment directory (summary.json)"
+            )
+    hlines = {"cost": limits.pop()} if len(limits) == 1 and None not in limits else {}
+    return plot_panels(curves, metrics, out, xlabel, hlines=hlines)
+
+
+def _read_summary(d: Path) -> dict:
+    """A directory's summary.json ({} if it has none)."""
+    path = d / "summary.json"
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{path} is malformed: {err}") from None

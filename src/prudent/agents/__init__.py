@@ -90,6 +90,13 @@ ALGORITHMS: dict[str, AlgoSpec] = {
 }
 
 
+def register_algorithm(spec: AlgoSpec) -> None:
+    """Add an algorithm id (a new method composed from the shared parts; docs/guide.md)."""
+    if spec.id in ALGORITHMS:
+        raise ValueError(f"algorithm id '{spec.id}' is already registered")
+    ALGORITHMS[spec.id] = spec
+
+
 def algo_spec(algo_id: str) -> AlgoSpec:
     if algo_id not in ALGORITHMS:
         raise UnknownIdError(choices_message("algorithm", algo_id, ALGORITHMS))
