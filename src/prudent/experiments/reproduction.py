@@ -32,6 +32,7 @@ from prudent.config import positive_int
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
+    backend_from_args,
     check_choices,
     curve_stats,
     mean_plan_seconds,
@@ -238,7 +239,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         for task in tasks
         for m in methods
     ]
-    wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress)
+    wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
     results = {
         task: {m: _measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in seeds], m, task) for m in methods}
         for task in tasks

@@ -1,10 +1,12 @@
-"""Multi-seed sweeps of ordinary training runs, in local processes.
+"""Multi-seed sweeps of ordinary training runs, in local processes or on a Ray cluster.
 
 A job is (env id, algorithm, seed, episodes, run directory, overrides); each becomes a
 `prudent train` run directory, so every run of an experiment can be inspected, plotted, rendered
 or resumed on its own. A job whose directory already holds a checkpoint is resumed, so an
 interrupted experiment continues where it stopped; a run that already holds the job's episodes
-(finished, or interrupted later than that) is kept as it is.
+(finished, or interrupted later than that) is kept as it is. The jobs run in local processes
+(`--workers`) or, with `--backend ray`, as Ray tasks (the same `train_job`, so the same seeds give
+the same runs and summaries either way).
 """
 
 from __future__ import annotations
@@ -13,9 +15,11 @@ import argparse
 import json
 import os
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -109,12 +113,28 @@ def runs_cost_limit(run_dirs: Sequence[Path]) -> float:
     return limits[0]
 
 
-def run_jobs(jobs: Sequence[Job], workers: int, description: str, progress: bool = True) -> float:
-    """All jobs, in `workers` spawned processes (1: in this process), with a progress bar; returns
-    the wall time in seconds."""
+@dataclass(frozen=True)
+class Backend:
+    """Where the jobs run: `local` processes (the default), or tasks on a Ray cluster (`ray`, at
+    `address`, each task reserving `cpus` CPUs and `gpus` GPUs)."""
+
+    name: Literal["local", "ray"] = "local"
+    address: str | None = None
+    cpus: float = 1.0
+    gpus: float = 0.0
+
+
+def run_jobs(
+    jobs: Sequence[Job], workers: int, description: str, progress: bool = True, backend: Backend = Backend()
+) -> float:
+    """All jobs, in `workers` spawned processes (1: in this process) or as Ray tasks, with a
+    progress bar; returns the wall time in seconds. Either way each job is `train_job`: a
+    finished run is kept, an interrupted one resumed."""
     start = time.perf_counter()
     with progress_bar(description, len(jobs), enabled=progress) as advance:
-        if workers == 1:
+        if backend.name == "ray":
+            _run_on_ray(jobs, backend, advance)
+        elif workers == 1:
             for job in jobs:
                 train_job(job)
                 advance()
@@ -123,6 +143,27 @@ def run_jobs(jobs: Sequence[Job], workers: int, description: str, progress: bool
                 for _ in pool.imap_unordered(train_job, jobs):
                     advance()
     return time.perf_counter() - start
+
+
+def _run_on_ray(jobs: Sequence[Job], backend: Backend, advance: Callable[..., None]) -> None:
+    """Each job a Ray task with its own CPU and GPU reservation; joins the cluster at
+    `backend.address` (or starts a local one) unless Ray is already initialised."""
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("the ray backend needs Ray: pip install 'prudent[ray]' (or pip install ray)") from None
+    if not ray.is_initialized():
+        ray.init(address=backend.address, ignore_reinit_error=True, log_to_driver=False)
+    task = ray.remote(num_cpus=backend.cpus, num_gpus=backend.gpus)(train_job)
+    pending = [task.remote(job) for job in jobs]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        ray.get(done)  # a failed run raises here, with its error
+        advance()
+
+
+def backend_from_args(args: argparse.Namespace) -> Backend:
+    return Backend(args.backend, args.address, args.cpus_per_run, args.gpus_per_run)
 
 
 def mean_plan_seconds(runs: Sequence[dict]) -> float | None:
@@ -179,4 +220,8 @@ def add_sweep_arguments(parser: argparse.ArgumentParser, seeds: int, episodes: i
     parser.add_argument("--episodes", type=positive_int, default=episodes, help="episodes of every run")
     parser.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
+    parser.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster")
+    parser.add_argument("--address", help="the Ray cluster to join (default: start a local one); docs/ray.md")
+    parser.add_argument("--cpus-per-run", type=float, default=1.0, help="CPUs each Ray task reserves")
+    parser.add_argument("--gpus-per-run", type=float, default=0.0, help="GPUs each Ray task reserves")
     parser.add_argument("--out", type=Path, default=Path(out))
