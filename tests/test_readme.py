@@ -65,6 +65,7 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
         ["--episodes", "1", "--workers", "1", "--set", "agent.pretrain_episodes=2", *TINY_MPC],
     ),
     "prudent render runs/rce0": ({}, []),
+    "prudent eval runs/rce0 --episodes 5": ({"--episodes 5": "--episodes 1"}, []),
     "prudent reproduce cap-halfcheetah --seeds 3 --episodes 100 --preset cpu": (
         {"--seeds 3": "--seeds 1", "--episodes 100": "--episodes 1"},
         ["--workers", "1", "--methods", "cap,pets", *TINY_MPC],
