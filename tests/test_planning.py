@@ -177,3 +177,52 @@ def test_constrained_fallback_breaks_cost_ties_by_return():
     returns = torch.tensor([0.1, 0.9, 5.0, 0.5, -1.0])
     picked = elites.constrained(returns, costs, k=3, threshold=0.0, tie_break=True)
     assert picked.tolist() == [4, 1, 3]  # lowest cost first, then the best returns among the ties
+
+
+def test_coloured_noise_has_unit_variance_and_the_more_correlation_the_larger_beta():
+    from prudent.planning.cem import coloured_noise
+
+    lag1 = {}
+    for beta in (0.0, 1.0, 2.5):
+        x = coloured_noise(beta, 4000, 30, 2, torch.Generator().manual_seed(0))
+        assert x.shape == (4000, 30, 2)
+        assert float(x.var()) == pytest.approx(1.0, abs=0.05)
+        lag1[beta] = float((x[:, 1:] * x[:, :-1]).mean())
+    assert abs(lag1[0.0]) < 0.03 < lag1[1.0] < lag1[2.5] and lag1[2.5] > 0.6
+
+
+def test_icem_carries_elites_shrinks_the_population_and_shifts_its_elites():
+    from prudent.planning.cem import ICEM
+
+    target = torch.tensor([[0.3, -0.6], [0.5, 0.1], [-0.2, 0.8]])
+    seen = []
+
+    def objective(x):
+        seen.append(x.clone())
+        return -((x - target) ** 2).sum((1, 2)), torch.zeros(len(x))
+
+    icem = ICEM(noise_beta=2.0, keep_elites=0.3, population_decay=1.25, min_population=60, shift_elites=True)
+    carried = torch.zeros(4, 3, 2)
+    result = cem(objective, torch.zeros(3, 2), torch.full((3, 2), 0.5), LOW, HIGH,
+                 functools.partial(elites.top_k, k=30), 300, 6, generator=torch.Generator().manual_seed(0),
+                 icem=icem, carried=carried)  # fmt: skip
+    sizes = [len(x) for x in seen]
+    assert sizes == [300 + 4, 240 + 9, 192 + 9, 154 + 9, 123 + 9, 98 + 9]  # 300 / 1.25^i, plus the carried
+    assert torch.equal(seen[0][-4:], carried)  # the previous decision's elites, in the first iteration
+    returns = -((seen[0] - target) ** 2).sum((1, 2))
+    assert torch.equal(seen[1][-9:], seen[0][torch.topk(returns, 30).indices[:9]])  # 30% of the elites, best first
+    assert torch.allclose(result.plan, target, atol=0.05) and result.evaluated == sum(sizes)
+    assert result.elites.shape == (9, 3, 2)
+
+
+def test_the_warm_start_shifts_the_plan_and_the_elites():
+    from prudent.planning.cem import ShiftedPlan
+
+    warm = ShiftedPlan(3, LOW, HIGH)
+    assert not warm.warm and warm.elites is None
+    plan, kept = torch.arange(6.0).view(3, 2), torch.ones(2, 3, 2)
+    warm.update(plan, kept)
+    assert warm.warm and torch.equal(warm.plan, torch.tensor([[2.0, 3.0], [4.0, 5.0], [0.0, 0.0]]))
+    assert torch.equal(warm.elites[:, :2], kept[:, 1:]) and torch.equal(warm.elites[:, 2], torch.zeros(2, 2))
+    warm.reset()
+    assert not warm.warm and warm.elites is None

@@ -41,7 +41,7 @@ from prudent.errors import ConfigError, NonFiniteError
 from prudent.models.cost import KnownCost, LightGBMCost, LightGBMCostConfig
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.planning import elites
-from prudent.planning.cem import ShiftedPlan, cem, random_shooting
+from prudent.planning.cem import ICEM, ShiftedPlan, cem, random_shooting
 from prudent.planning.precision import resolve_dtype
 from prudent.planning.rollout import RolloutConfig, RolloutFunctions, rollout_scores
 from prudent.safety.controllers import KappaController
@@ -68,6 +68,11 @@ class PlannerConfig:
         None, "feasible iff cost <= this; null: the env's cost limit", ge=0, allow_inf=True
     )
     dtype: Literal["float32", "bfloat16", "auto"] = param("auto", "matmul precision of the rollouts")
+    warm_iterations: int = param(0, "CEM iterations at most after a warm start (0: iterations)", ge=0)
+    noise_beta: float = param(0.0, "iCEM: coloured-noise exponent of the samples (0: white, the papers')", ge=0, le=5)
+    keep_elites: float = param(0.0, "iCEM: fraction of the elites carried into the next iteration", ge=0, le=1)
+    population_decay: float = param(1.0, "iCEM: samples shrink by this factor per iteration, to 2 x elites", ge=1)
+    shift_elites: bool = param(False, "iCEM: carry the last elites, shifted, into the next decision")
     rollout: RolloutConfig = param(RolloutConfig(), "rollout and scoring")
 
     def __post_init__(self) -> None:
@@ -165,7 +170,7 @@ class MPCAgent:
         self.episodes = 0
         self._weights = None
         self._plan_seconds: list[float] = []
-        self._plan_stats: list[tuple[float, float, float]] = []
+        self._plan_stats: list[tuple[float, float, float, int]] = []
 
     def _rule(self):
         p = self.cfg.planner
@@ -186,7 +191,7 @@ class MPCAgent:
         start = time.perf_counter()
         result = self.plan(torch.as_tensor(obs, dtype=torch.float32, device=self.device))
         self._plan_seconds.append(time.perf_counter() - start)
-        self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction))
+        self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction, result.evaluated))
         return result.plan[0].cpu().numpy().astype(np.float32)
 
     @torch.no_grad()
@@ -223,6 +228,8 @@ class MPCAgent:
             )
         else:
             init_std = self.init_std.expand(p.horizon, -1)
+            iterations = p.warm_iterations if p.warm_iterations and self.warm.warm else p.iterations
+            icem = ICEM(p.noise_beta, p.keep_elites, p.population_decay, 2 * p.elites, p.shift_elites)
             result = cem(
                 objective,
                 self.warm.plan,
@@ -231,14 +238,16 @@ class MPCAgent:
                 self.upper,
                 self.rule,
                 p.samples,
-                p.iterations,
+                iterations,
                 p.alpha,
                 p.epsilon,
                 p.output,
                 self.generator,
                 threshold,
+                icem,
+                self.warm.elites,
             )
-        self.warm.update(result.plan)
+        self.warm.update(result.plan, result.elites)
         return result
 
     def observe(
@@ -289,6 +298,7 @@ class MPCAgent:
                     "time/plan_s": float(np.mean(self._plan_seconds)),
                     "plan/elite_return": float(np.nanmean(stats[:, 0])),
                     "plan/elite_cost": float(np.nanmean(stats[:, 1])),
+                    "plan/candidates": float(np.mean(stats[:, 3])),  # scored per decision: the planner's work
                 }
             )
             if not np.all(np.isnan(stats[:, 2])):

@@ -7,7 +7,14 @@ the bounds, scores them with `objective(candidates) -> (returns (N,), costs (N,)
 rule (`prudent.planning.elites`) choose the elites, and refits mean and std with smoothing:
 new = alpha * old + (1 - alpha) * elite statistic. It stops after `iterations` or once the elite
 variance (mean over entries) falls under `epsilon`. `random_shooting` is one round of uniform
-samples. `ShiftedPlan` keeps the previous plan for the warm start.
+samples. `ShiftedPlan` keeps the previous plan (and, with iCEM, its elites) for the warm start.
+
+`ICEM` holds the improvements of iCEM (Pinneri et al. 2020), all off by default (plain CEM, the
+papers'): time-correlated "coloured" sampling noise with power spectrum ~ 1 / f^beta along the
+horizon (clipped to the bounds, as iCEM, instead of the truncated normal), a fraction of each
+iteration's elites carried into the next iteration's candidates, the population shrinking by a
+factor per iteration down to a floor, and the last elites shifted into the next decision's first
+iteration.
 """
 
 from __future__ import annotations
@@ -22,6 +29,46 @@ EliteRule = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 @dataclass(frozen=True)
+class ICEM:
+    """iCEM's options (module docstring); the defaults are plain CEM.
+
+    Attributes:
+        noise_beta: coloured-noise exponent beta (0: white; iCEM uses 2-3).
+        keep_elites: fraction of the elites carried into the next iteration (iCEM: 0.3).
+        population_decay: samples at iteration i = max(samples / decay^i, min_population) (iCEM: 1.25).
+        min_population: the floor of the shrinking population (iCEM: twice the elites).
+        shift_elites: carry the last iteration's kept elites, shifted one step, into the next decision.
+    """
+
+    noise_beta: float = 0.0
+    keep_elites: float = 0.0
+    population_decay: float = 1.0
+    min_population: int = 1
+    shift_elites: bool = False
+
+
+PLAIN = ICEM()
+
+
+def coloured_noise(beta: float, n: int, horizon: int, act_dim: int, generator: torch.Generator) -> torch.Tensor:
+    """(n, H, A) Gaussian noise of unit variance whose power along the horizon falls as 1 / f^beta
+    (beta = 0 is white noise), by scaling a white spectrum (the zero frequency as the lowest
+    nonzero one, as iCEM) and dividing by the process's exact standard deviation."""
+    if beta == 0:
+        return torch.randn((n, horizon, act_dim), generator=generator)
+    freqs = torch.fft.rfftfreq(horizon)
+    freqs[0] = freqs[1] if horizon > 1 else 1.0
+    scale = freqs.pow(-beta / 2)
+    re, im = torch.randn((2, n, act_dim, len(freqs)), generator=generator)
+    x = torch.fft.irfft(torch.complex(re, im) * scale, n=horizon, dim=-1)  # (n, A, H)
+    # irfft keeps the real parts of the zero (and, H even, the Nyquist) terms, the others twice
+    power = scale.square()
+    inner = power[1:-1] if horizon % 2 == 0 else power[1:]
+    variance = (power[0] + 4 * inner.sum() + (power[-1] if horizon % 2 == 0 and horizon > 1 else 0.0)) / horizon**2
+    return (x / variance.sqrt()).transpose(1, 2)
+
+
+@dataclass(frozen=True)
 class PlanResult:
     """The outcome of one planning call.
 
@@ -33,6 +80,8 @@ class PlanResult:
         feasible_fraction: share of the last iteration's candidates that the rule treated as feasible
             (NaN for rules without feasibility).
         iterations: iterations run.
+        evaluated: candidates scored over all iterations (the work of the call).
+        elites: (k', H, A) the kept elites of the last iteration (iCEM's `shift_elites`), or None.
     """
 
     plan: torch.Tensor
@@ -40,6 +89,8 @@ class PlanResult:
     elite_cost: float
     feasible_fraction: float
     iterations: int
+    evaluated: int = 0
+    elites: torch.Tensor | None = None
 
 
 def pick_best(
@@ -78,30 +129,47 @@ def cem(
     output: str = "mean",
     generator: torch.Generator | None = None,
     threshold: float | None = None,
+    icem: ICEM = PLAIN,
+    carried: torch.Tensor | None = None,
 ) -> PlanResult:
-    """Maximise `objective` by CEM from N(init_mean, init_std^2) truncated to the bounds (see module doc)."""
+    """Maximise `objective` by CEM from N(init_mean, init_std^2) truncated to the bounds (see module
+    doc); `carried` (k, H, A): candidates added to the first iteration (iCEM's shifted elites)."""
     if output not in ("mean", "best"):
         raise ValueError(f"output must be 'mean' or 'best', got {output!r}")
     generator = generator or torch.Generator().manual_seed(0)
     mean, std = init_mean.clone(), init_std.clone()
     best = mean.clone()
     elite_ret = elite_cost = feasible_fraction = float("nan")
-    it = 0
+    it, evaluated, kept = 0, 0, carried
     for it in range(1, iterations + 1):
-        candidates = truncated_normal(mean, std, lower, upper, samples, generator)
+        n = max(round(samples / icem.population_decay ** (it - 1)), icem.min_population)
+        if icem.noise_beta:
+            noise = coloured_noise(icem.noise_beta, n, *mean.shape, generator).to(mean)
+            candidates = torch.maximum(torch.minimum(mean + std * noise, upper), lower)
+        else:
+            candidates = truncated_normal(mean, std, lower, upper, n, generator)
+        if kept is not None and len(kept):
+            candidates = torch.cat([candidates, kept])
         returns, costs = objective(candidates)
+        evaluated += len(candidates)
         idx = rule(returns, costs)
-        elites = candidates[idx]
+        elites = candidates[idx]  # the rules order their elites best first
+        kept = elites[: max(1, round(icem.keep_elites * len(idx)))] if icem.keep_elites else None
         mean = alpha * mean + (1 - alpha) * elites.mean(0)
         std = alpha * std + (1 - alpha) * elites.std(0, unbiased=False)
         elite_ret, elite_cost = float(returns[idx].mean()), float(costs[idx].mean())
         if threshold is not None:
             feasible_fraction = float((costs <= threshold).float().mean())
         best = pick_best(candidates, returns, costs, idx, threshold)
+        last_elites = elites
         if epsilon > 0 and float((std**2).mean()) < epsilon:
             break
     plan = mean if output == "mean" else best
-    return PlanResult(plan, elite_ret, elite_cost, feasible_fraction, it)
+    shifted = None
+    if icem.shift_elites:
+        keep = max(1, round((icem.keep_elites or 1.0) * len(last_elites)))
+        shifted = last_elites[:keep]
+    return PlanResult(plan, elite_ret, elite_cost, feasible_fraction, it, evaluated, shifted)
 
 
 def random_shooting(
@@ -122,18 +190,27 @@ def random_shooting(
     idx = rule(returns, costs)
     best = pick_best(candidates, returns, costs, idx, threshold)
     feasible = float((costs <= threshold).float().mean()) if threshold is not None else float("nan")
-    return PlanResult(best, float(returns[idx].mean()), float(costs[idx].mean()), feasible, 1)
+    return PlanResult(best, float(returns[idx].mean()), float(costs[idx].mean()), feasible, 1, samples)
 
 
 class ShiftedPlan:
-    """The warm start: the previous plan shifted one step left, the last step filled with the box centre."""
+    """The warm start: the previous plan shifted one step left, the last step filled with the box
+    centre; with iCEM's `shift_elites`, the previous elites shifted the same way (`elites`).
+    `warm` says whether the plan holds a previous decision's (False after a reset)."""
 
     def __init__(self, horizon: int, lower: torch.Tensor, upper: torch.Tensor) -> None:
         self.centre = (lower + upper) / 2
         self.plan = self.centre.expand(horizon, -1).clone()
+        self.elites: torch.Tensor | None = None
+        self.warm = False
 
     def reset(self) -> None:
         self.plan = self.centre.expand_as(self.plan).clone()
+        self.elites, self.warm = None, False
 
-    def update(self, plan: torch.Tensor) -> None:
+    def update(self, plan: torch.Tensor, elites: torch.Tensor | None = None) -> None:
         self.plan = torch.cat([plan[1:], self.centre.unsqueeze(0)], dim=0)
+        if elites is not None:
+            tail = self.centre.expand(len(elites), 1, -1)
+            self.elites = torch.cat([elites[:, 1:], tail], dim=1)
+        self.warm = True
