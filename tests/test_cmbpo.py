@@ -201,5 +201,9 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     assert "| HalfCheetahSafe-v0 @ 3000 | cmbpo | 2000 |" in table and "not reached / 58 | - | not reached |" in table
     assert "| HalfCheetahSafe-v0 @ 3000 | cpo | 1600 |" in table and "not reached / 100 |" in table
     assert (tmp_path / "curves-HalfCheetahSafe-v0.png").is_file()
+    only = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only"])  # runs nothing
+    assert only["results"] == summary["results"]
+    with pytest.raises(ValueError, match="hold no episodes yet"):
+        cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,ppo-lag", "--summary-only"])
     config = (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "config.yaml").read_text()
     assert "cost_gamma: 0.97" in config and "num_envs: 4" in config  # the cpu preset's baseline settings

@@ -14,8 +14,9 @@ OUT/runs/[TASK/]METHOD-sSEED (finished runs are kept, interrupted ones resumed: 
 - curves.png (curves-TASK.png per task when there are several).
 
 Every reproduction takes `--methods` (alias `--algos`), `--tasks` (alias `--env`), `--seeds`,
-`--episodes`, `--workers`, `--set` and `--out`, and `--preset` / `--mf-episodes` where it has
-presets / model-free methods.
+`--episodes`, `--workers`, `--set` and `--out`, `--preset` / `--mf-episodes` where it has
+presets / model-free methods, the backend's options, and `--summary-only` (run nothing: the
+summary and table of the runs as they stand, e.g. while they are still running).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from prudent.config import positive_int
+from prudent.errors import ConfigError
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
     add_sweep_arguments,
@@ -170,6 +172,8 @@ class Reproduction:
                                 help="episodes of each model-free run")  # fmt: skip
         if self.options is not None:
             self.options(parser)
+        parser.add_argument("--summary-only", action="store_true",
+                            help="run nothing: the summary and table of the runs as they stand")  # fmt: skip
         add_sweep_arguments(parser, seeds=self.seeds, episodes=self.episodes, out=self.out)
 
     def reproduce(self, argv: Sequence[str] = (), progress: bool = False) -> dict:
@@ -239,7 +243,13 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         for task in tasks
         for m in methods
     ]
-    wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
+    if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
+        missing = [job[4] for job in jobs if not (job[4] / "progress.csv").is_file()]
+        if missing:
+            raise ConfigError(f"--summary-only: {len(missing)} run(s) hold no episodes yet, e.g. {missing[0]}")
+        wall = 0.0
+    else:
+        wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
     results = {
         task: {m: _measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in seeds], m, task) for m in methods}
         for task in tasks
