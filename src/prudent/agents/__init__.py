@@ -11,6 +11,7 @@ import gymnasium as gym
 from prudent.agents.cmbpo import CMBPOConfig
 from prudent.agents.mpc import MPCConfig
 from prudent.agents.onpolicy import ONPOLICY_ALGORITHMS
+from prudent.agents.visual_cap import VisualCAPConfig
 from prudent.errors import UnknownIdError, choices_message
 from prudent.tabular.cap import TabularCAPConfig
 
@@ -43,6 +44,12 @@ def _cmbpo(env: gym.Env, cfg: Any, seed: int) -> Any:
     from prudent.agents.cmbpo import CMBPOAgent
 
     return CMBPOAgent(env, cfg, seed)
+
+
+def _visual_cap(env: gym.Env, cfg: VisualCAPConfig, seed: int) -> Any:
+    from prudent.agents.visual_cap import VisualCAPAgent
+
+    return VisualCAPAgent(env, cfg, seed)
 
 
 def _onpolicy(algo_id: str) -> Callable[[gym.Env, Any, int], Any]:
@@ -85,6 +92,13 @@ ALGORITHMS: dict[str, AlgoSpec] = {
             _cmbpo,
             "CMBPO: CPO on real and branched model rollouts, adaptive mixing (Eq. 12) and horizons (Eq. 13)",
             "cmbpo",
+        ),
+        AlgoSpec(
+            "cap-visual",
+            VisualCAPConfig,
+            _visual_cap,
+            "visual CAP: constrained CEM in a PlaNet latent space, cost + kappa * ensemble disagreement (images)",
+            "visual",
         ),
     ]
 }

@@ -3,6 +3,7 @@
 from prudent.envs.goal import GoalEnv
 from prudent.envs.gridworld import GridworldEnv
 from prudent.envs.locomotion import HalfCheetahVelocityEnv
+from prudent.envs.racing import CarRacingSkidEnv
 from prudent.envs.registry import (
     STATE_RESAMPLED,
     EnvSpec,
@@ -85,6 +86,16 @@ for _env_id, _entry, _doc in (
             description=f"{_doc}; 1000 steps; known cost and termination (CMBPO paper)",
         )
     )
+
+register(
+    EnvSpec(
+        id="CarRacingSkid-v0",
+        entry_point=CarRacingSkidEnv,
+        cost_limit=0.0,  # the car should never skid
+        cost_discount=0.99,
+        description="CarRacing-v3 from 64x64 5-bit images, cost 1 when a wheel skids, action repeat 2 (CAP Sec. 5.3)",
+    )
+)
 
 __all__ = [
     "STATE_RESAMPLED",
