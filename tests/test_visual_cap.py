@@ -3,6 +3,8 @@ disagreement, and the penalty deciding which candidates the constrained planner 
 
 from __future__ import annotations
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from prudent.agents.visual_cap import LatentPlannerConfig, VisualCAPAgent, Visua
 from prudent.envs import make
 from prudent.models.rssm import RSSM, LatentEnsemble, LatentSequence, RSSMConfig, gaussian_kl, preprocess
 from prudent.safety.controllers import KappaController
+from prudent.train.rundir import read_progress
 
 TINY = RSSMConfig(belief=8, state=4, hidden=16, depth=4, ensemble=2, ensemble_hidden=8, free_nats=0.0)
 
@@ -182,3 +185,37 @@ def test_the_agent_learns_plans_adapts_kappa_and_resumes_exactly():
     twin.load_state_dict(agent.state_dict())
     obs, _ = env.reset(seed=9)
     assert np.array_equal(agent.act(obs, deterministic=True), twin.act(obs, deterministic=True))
+
+
+# ----- the reproduction -------------------------------------------------------------------------
+def test_the_violation_slope_is_the_least_squares_slope_over_the_last_half():
+    from prudent.experiments.cap_carracing import violation_slope, violation_slope_per_seed
+    from prudent.experiments.reproduction import Runs
+
+    steady = np.cumsum(np.ones(10))  # one violation every episode
+    flattening = np.concatenate([np.arange(1, 6), np.full(5, 5.0)])  # none in the last half
+    runs = Runs({"cum_violations": np.stack([steady, flattening])}, [], [], "CarRacingSkid-v0")
+    assert violation_slope_per_seed(runs) == pytest.approx([1.0, 0.0], abs=1e-9)
+    assert violation_slope(runs) == pytest.approx(0.5)
+
+
+def test_prudent_reproduce_cap_carracing_runs_end_to_end(tmp_path):
+    from prudent.cli import main
+
+    tiny = [
+        "agent.model.depth=4", "agent.model.belief=8", "agent.model.state=4", "agent.model.hidden=8",
+        "agent.model.ensemble_hidden=8", "agent.random_episodes=1", "agent.train_steps=1", "agent.batch=2",
+        "agent.chunk=3", "agent.planner.samples=8", "agent.planner.elites=2", "agent.planner.iterations=1",
+        "agent.planner.horizon=2", "env_kwargs.max_frames=8",
+    ]  # fmt: skip
+    argv = ["reproduce", "cap-carracing", "--methods", "cap,kappa-10", "--seeds", "1", "--episodes", "3"]
+    main([*argv, "--workers", "1", "--out", str(tmp_path), "--no-progress", *(a for o in tiny for a in ("--set", o))])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    results = summary["results"]["CarRacingSkid-v0"]
+    assert set(results) == {"cap", "kappa-10"} and results["cap"]["episodes"] == 3
+    assert "slope (last half)" in (tmp_path / "table.md").read_text()
+    fixed = read_progress(tmp_path / "runs" / "kappa-10-s0" / "progress.csv")
+    adaptive = read_progress(tmp_path / "runs" / "cap-s0" / "progress.csv")
+    assert fixed["kappa"] == [10.0] * 3
+    replay = KappaController(0.1, 0.01, 0.0, rule="adam")  # the costs of the planned episodes, replayed
+    assert adaptive["kappa"] == pytest.approx([0.1, *(replay.update(c) for c in adaptive["cost"][1:])])

@@ -20,9 +20,25 @@ class ExperimentSpec:
 
 
 def _experiments() -> dict[str, ExperimentSpec]:
-    from prudent.experiments import cap_gridworld, cap_halfcheetah, cmbpo, model_free, mpc_toy, rce_goal
+    from prudent.experiments import (
+        cap_carracing,
+        cap_gridworld,
+        cap_halfcheetah,
+        cmbpo,
+        model_free,
+        mpc_toy,
+        rce_goal,
+    )
 
-    specs = [cap_gridworld.SPEC, cap_halfcheetah.SPEC, cmbpo.SPEC, model_free.SPEC, mpc_toy.SPEC, rce_goal.SPEC]
+    specs = [
+        cap_carracing.SPEC,
+        cap_gridworld.SPEC,
+        cap_halfcheetah.SPEC,
+        cmbpo.SPEC,
+        model_free.SPEC,
+        mpc_toy.SPEC,
+        rce_goal.SPEC,
+    ]
     return {spec.id: spec for spec in specs}
 
 
