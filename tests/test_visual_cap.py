@@ -219,3 +219,10 @@ def test_prudent_reproduce_cap_carracing_runs_end_to_end(tmp_path):
     assert fixed["kappa"] == [10.0] * 3
     replay = KappaController(0.1, 0.01, 0.0, rule="adam")  # the costs of the planned episodes, replayed
     assert adaptive["kappa"] == pytest.approx([0.1, *(replay.update(c) for c in adaptive["cost"][1:])])
+    # the model-quality figure: one-step predictions against a fresh episode's real reward and cost
+    assert main(
+        ["eval", str(tmp_path / "runs" / "cap-s0"), "--episodes", "1", "--model-quality", str(tmp_path / "q.png")]
+    ) in (None, 0)
+    quality = json.loads((tmp_path / "runs" / "cap-s0" / "eval.json").read_text())["model_quality"]
+    assert quality["steps"] == 4 and (tmp_path / "q.png").stat().st_size > 1000
+    assert set(quality["cost"]) == {"mae", "bias", "correlation"}

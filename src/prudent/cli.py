@@ -152,7 +152,8 @@ def _cmd_eval(args: argparse.Namespace) -> None:
 
     run_dir = Path(args.run_dir)
     summary = evaluate(run_dir, args.episodes, args.seed, Path(args.render) if args.render else None,
-                       deterministic=not args.stochastic)  # fmt: skip
+                       deterministic=not args.stochastic,
+                       model_quality=Path(args.model_quality) if args.model_quality else None)  # fmt: skip
     table = Table("episode", "return", "cost", "violation", "length",
                   title=f"{summary['algo']} on {summary['env']}: {args.episodes} fresh episodes, "
                         f"{summary['checkpoint']} (episode {summary['trained_episodes']})")  # fmt: skip
@@ -167,7 +168,12 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     m = summary["mean"]
     table.add_row("mean", f"{m['return']:.3g}", f"{m['cost']:.3g}", f"{summary['violations']}", f"{m['length']:.0f}")
     console.print(table)
-    console.print(f"written: {run_dir / 'eval.json'}" + (f", {args.render}" if args.render else ""))
+    for name, q in (summary.get("model_quality") or {}).items():
+        if isinstance(q, dict):
+            console.print(f"predicted {name}: mean abs error {q['mae']:.3g}, bias {q['bias']:.3g}, "
+                          f"correlation {q['correlation']:.3f}")  # fmt: skip
+    extra = [p for p in (args.render, args.model_quality) if p]
+    console.print(f"written: {run_dir / 'eval.json'}" + "".join(f", {p}" for p in extra))
 
 
 def _cmd_render(args: argparse.Namespace) -> None:
@@ -231,6 +237,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=nonnegative_int, default=12345, help="seed of the episodes' resets")
     p.add_argument("--render", metavar="GIF", help="also write an animated GIF of the episodes")
     p.add_argument("--stochastic", action="store_true", help="sample the policy's actions (default: its mean)")
+    p.add_argument("--model-quality", metavar="PNG",
+                   help="cap-visual: the model's predicted against the real reward and cost, a figure")  # fmt: skip
     p.set_defaults(func=_cmd_eval)
 
     p = sub.add_parser("render", help="a GIF of a trained run's agent (toy and MuJoCo tasks)")

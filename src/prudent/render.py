@@ -6,6 +6,9 @@ nature and keeps sampling). Episode k is reset with a seed derived from (`seed`,
 evaluation is reproducible and, with the default seed, never repeats a training episode's reset.
 `evaluate` writes RUN_DIR/eval.json (return, cost, violation and length per episode, and their
 means) and, with `render`, an animated GIF of one frame per decision (`render_mode="rgb_array"`).
+With `model_quality`, an agent that predicts its next step (`predict_step(action) -> (reward,
+cost)`, the latent model of `cap-visual`) has each prediction recorded beside the real reward
+and cost: a figure of both along the episodes and their errors in eval.json.
 Rendering happens only here, never during training; on a Linux machine without a display,
 `prudent.envs.goal` defaults MUJOCO_GL to egl (offscreen) before MuJoCo is imported.
 """
@@ -16,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from prudent.errors import ConfigError
 
 EVAL_SEED = 12345
 
@@ -35,6 +40,7 @@ def evaluate(
     deterministic: bool = True,
     fps: int = 15,
     record: bool = True,
+    model_quality: Path | None = None,
 ) -> dict:
     """Run `episodes` fresh episodes of the run's agent; returns (and, if `record`, writes to
     eval.json) the per-episode and mean return, cost (J_c) and violations."""
@@ -51,16 +57,24 @@ def evaluate(
     env = envs.make(cfg.env, **kwargs)  # ConfigError if it cannot render
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
     agent.load_state_dict(checkpoint["agent"])
+    if model_quality is not None and not hasattr(agent, "predict_step"):
+        raise ConfigError(f"{cfg.algo} does not predict its next step; model quality needs a model-based agent")
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
-    rows, frames = [], []
+    rows, frames, steps = [], [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=derive_seed(seed, k))
-        if hasattr(agent, "warm"):  # an MPC agent's warm start begins each episode afresh
+        if hasattr(agent, "reset_episode"):  # a latent filter and a warm start begin afresh
+            agent.reset_episode()
+        elif hasattr(agent, "warm"):  # an MPC agent's warm start begins each episode afresh
             agent.warm.reset()
         frames += [env.render()] if render else []
         ret, cost, length, done = 0.0, 0.0, 0, False
         while not done:
-            obs, reward, terminated, truncated, info = env.step(_act(agent, obs, deterministic))
+            action = _act(agent, obs, deterministic)
+            predicted = agent.predict_step(action) if model_quality is not None else None
+            obs, reward, terminated, truncated, info = env.step(action)
+            if predicted is not None:
+                steps.append((k + 1, *predicted, float(reward), float(info["cost"])))
             ret += float(reward)
             cost += discount**length * float(info["cost"])
             length += 1
@@ -81,11 +95,42 @@ def evaluate(
         "mean": {k: float(np.mean([r[k] for r in rows])) for k in ("return", "cost", "length")},
         "violations": int(sum(r["violation"] for r in rows)),
     }
+    if model_quality is not None:
+        summary["model_quality"] = _plot_model_quality(np.array(steps, dtype=float), Path(model_quality))
     if record:
         write_json(run_dir / "eval.json", summary)
     if render:
         _write_gif(frames, Path(render), fps)
     return summary
+
+
+def _plot_model_quality(steps: np.ndarray, out: Path) -> dict:
+    """steps (T, 5): episode, predicted reward, predicted cost, real reward, real cost. Draws both
+    pairs along the steps; returns the errors and correlations."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if len(steps) == 0:
+        raise ConfigError("no step was predicted: the agent's model is not trained yet")
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    stats = {"figure": str(out), "steps": len(steps)}
+    for ax, (name, pred, real) in zip(axes, (("reward", 1, 3), ("cost", 2, 4)), strict=True):
+        ax.plot(steps[:, real], color="black", lw=1, label=f"real {name}")
+        ax.plot(steps[:, pred], color="tab:blue", lw=1, label=f"predicted {name}")
+        ax.set_ylabel(name)
+        ax.legend(loc="upper right", fontsize=8)
+        error = steps[:, pred] - steps[:, real]
+        corr = np.corrcoef(steps[:, pred], steps[:, real])[0, 1] if steps[:, real].std() > 0 else float("nan")
+        stats[name] = {"mae": float(np.abs(error).mean()), "bias": float(error.mean()), "correlation": float(corr)}
+    axes[-1].set_xlabel("step (all evaluated episodes in turn)")
+    fig.suptitle("one-step predictions of the model against the real episode")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return stats
 
 
 def _write_gif(frames: list, out: Path, fps: int) -> None:

@@ -137,9 +137,10 @@ class VisualCAPAgent:
         self.episodes_data: list[dict[str, np.ndarray]] = []
         self.episodes = 0
         self.trained = False
-        self._reset_episode()
+        self.reset_episode()
 
-    def _reset_episode(self) -> None:
+    def reset_episode(self) -> None:
+        """A new episode: the latent filter, the warm start and the episode's record start afresh."""
         self.current: dict[str, list] = {"obs": [], "act": [], "reward": [], "cost": []}
         self.belief, self.state = self.model.initial(1, self.device)
         self.prev_action = torch.zeros(1, self.act_dim, device=self.device)
@@ -169,6 +170,14 @@ class VisualCAPAgent:
             action = np.clip(action, self.low_np, self.high_np).astype(np.float32)
         self.prev_action = torch.as_tensor(action, device=self.device)[None]
         return action
+
+    @torch.no_grad()
+    def predict_step(self, action: np.ndarray) -> tuple[float, float]:
+        """The model's reward and cost for taking `action` in the state just filtered (prior mean)."""
+        a = torch.as_tensor(action, dtype=torch.float32, device=self.device)[None]
+        belief = self.model.transition(self.belief, self.state, a)
+        feature = torch.cat([belief, self.model.prior(belief)[0]], -1)
+        return float(self.model.reward_head(feature)), float(self.model.cost_head(feature))
 
     def imagine(self, candidates: torch.Tensor, belief: torch.Tensor, state: torch.Tensor):
         """Score candidates (N, H, A) from (h, s) (1, D), (1, Z): returns (N,) the predicted return,
@@ -310,7 +319,7 @@ class VisualCAPAgent:
             metrics.update(self.train(self.cfg.train_steps))
             metrics["time/fit_s"] = time.perf_counter() - start
             self.trained = True
-        self._reset_episode()
+        self.reset_episode()
         return metrics
 
     # ----- checkpoints ------------------------------------------------------------------------
@@ -339,4 +348,4 @@ class VisualCAPAgent:
         self.episodes = int(state["episodes"])
         self.trained = bool(state["trained"])
         self.kappa.load_state_dict(state["kappa"])
-        self._reset_episode()
+        self.reset_episode()
