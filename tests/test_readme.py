@@ -10,11 +10,12 @@ import shlex
 from pathlib import Path
 
 from prudent.cli import main
-from small import SMALL_MPC
+from small import SMALL_MPC, SMALL_VISUAL
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 TINY_MPC = [arg for item in (*SMALL_MPC, "agent.pretrain_epochs=1") for arg in ("--set", item)]
 ONE_SEED = ["--seeds", "1", "--workers", "1"]
+TINY_VISUAL = [arg for item in SMALL_VISUAL for arg in ("--set", item)]
 TINY_CMBPO = [  # 200-step episodes, a short exploration, a small batch, model and policy
     arg
     for item in (
@@ -88,6 +89,11 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
         {"--seeds 2": "--seeds 1", ",cmbpo-schedule1,cmbpo-schedule2": ",cmbpo-schedule1"},
         ["--episodes", "3", "--workers", "1", *TINY_CMBPO],
     ),
+    "prudent reproduce cap-carracing --seeds 3 --preset cpu": (
+        {"--seeds 3": "--seeds 1"},
+        ["--episodes", "2", "--workers", "1", "--methods", "cap", *TINY_VISUAL],
+    ),
+    "prudent eval runs/cap-carracing/runs/cap-s0 --episodes 1 --model-quality quality.png": ({}, []),
     "prudent reproduce model-free --env ToyPointHazard-v0 --seeds 3 --out runs/mf-toy": (
         {"--seeds 3": "--seeds 1"},
         ["--episodes", "2", "--workers", "1", "--set", "env_kwargs={max_episode_steps: 20}"],

@@ -16,6 +16,7 @@ from prudent.envs import make
 from prudent.models.rssm import RSSM, LatentEnsemble, LatentSequence, RSSMConfig, gaussian_kl, preprocess
 from prudent.safety.controllers import KappaController
 from prudent.train.rundir import read_progress
+from small import SMALL_VISUAL
 
 TINY = RSSMConfig(belief=8, state=4, hidden=16, depth=4, ensemble=2, ensemble_hidden=8, free_nats=0.0)
 
@@ -202,12 +203,7 @@ def test_the_violation_slope_is_the_least_squares_slope_over_the_last_half():
 def test_prudent_reproduce_cap_carracing_runs_end_to_end(tmp_path):
     from prudent.cli import main
 
-    tiny = [
-        "agent.model.depth=4", "agent.model.belief=8", "agent.model.state=4", "agent.model.hidden=8",
-        "agent.model.ensemble_hidden=8", "agent.random_episodes=1", "agent.train_steps=1", "agent.batch=2",
-        "agent.chunk=3", "agent.planner.samples=8", "agent.planner.elites=2", "agent.planner.iterations=1",
-        "agent.planner.horizon=2", "env_kwargs.max_frames=8",
-    ]  # fmt: skip
+    tiny = SMALL_VISUAL
     argv = ["reproduce", "cap-carracing", "--methods", "cap,kappa-10", "--seeds", "1", "--episodes", "3"]
     main([*argv, "--workers", "1", "--out", str(tmp_path), "--no-progress", *(a for o in tiny for a in ("--set", o))])
     summary = json.loads((tmp_path / "summary.json").read_text())
