@@ -205,5 +205,9 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     assert only["results"] == summary["results"]
     with pytest.raises(ValueError, match="hold no episodes yet"):
         cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,ppo-lag", "--summary-only"])
+    (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "summary.json").unlink()  # as a run still going
+    going = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only"])
+    assert going["cost_limit"] == summary["cost_limit"] == 10.0
+    assert going["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 1600
     config = (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "config.yaml").read_text()
     assert "cost_gamma: 0.97" in config and "num_envs: 4" in config  # the cpu preset's baseline settings

@@ -105,9 +105,24 @@ def held_episodes(run_dir: Path) -> int:
     return checkpoint_episode(run_dir / CHECKPOINTS)
 
 
+def _run_cost_limit(run_dir: Path) -> float:
+    """The limit in a run's summary.json, or, for a run still going, its config's: the env keyword
+    `cost_limit` if it sets one, else the registered id's."""
+    path = run_dir / "summary.json"
+    if path.is_file():
+        return float(json.loads(path.read_text())["cost_limit"])
+    import yaml
+
+    from prudent.envs import spec
+
+    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    limit = (config.get("env_kwargs") or {}).get("cost_limit")
+    return float(limit if limit is not None else spec(config["env"]).cost_limit)
+
+
 def runs_cost_limit(run_dirs: Sequence[Path]) -> float:
-    """The cost limit the runs in `run_dirs` were trained and scored under (their summary.json)."""
-    limits = sorted({float(json.loads((d / "summary.json").read_text())["cost_limit"]) for d in run_dirs})
+    """The cost limit the runs in `run_dirs` were trained and scored under (`_run_cost_limit`)."""
+    limits = sorted({_run_cost_limit(d) for d in run_dirs})
     if len(limits) != 1:
         raise ValueError(f"the runs were scored under different cost limits {limits}; summarise them apart")
     return limits[0]
