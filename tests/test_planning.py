@@ -150,6 +150,12 @@ def test_cap_penalty_lands_on_its_own_candidate():
     # u = ||std|| = sqrt(2) * |a| for each of the candidate's rows; cost = mean over H of kappa * u, times 10
     expected = 10.0 * 2.0 * (2**0.5) * values
     assert torch.allclose(cost, expected, atol=1e-5)
+    # the log's u: the same penalty averaged over candidates and steps, whatever kappa (here 0)
+    stats = {}
+    _, unpenalised = rollout_scores(
+        MockDynamics(), mock_weights(E), torch.zeros(2), actions, fns, cfg, torch.Generator(), 0.0, 10.0, stats
+    )
+    assert torch.allclose(unpenalised, torch.zeros(N)) and stats["u"] == pytest.approx(2**0.5 * float(values.mean()))
 
 
 def test_cap_penalty_decides_feasibility_per_candidate():

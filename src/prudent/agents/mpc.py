@@ -170,7 +170,8 @@ class MPCAgent:
         self.episodes = 0
         self._weights = None
         self._plan_seconds: list[float] = []
-        self._plan_stats: list[tuple[float, float, float, int]] = []
+        self._plan_stats: list[tuple[float, float, float, int, float]] = []
+        self._u: dict[str, float] = {}
 
     def _rule(self):
         p = self.cfg.planner
@@ -191,7 +192,8 @@ class MPCAgent:
         start = time.perf_counter()
         result = self.plan(torch.as_tensor(obs, dtype=torch.float32, device=self.device))
         self._plan_seconds.append(time.perf_counter() - start)
-        self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction, result.evaluated))
+        u = self._u.get("u", np.nan)
+        self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction, result.evaluated, u))
         return result.plan[0].cpu().numpy().astype(np.float32)
 
     @torch.no_grad()
@@ -200,6 +202,8 @@ class MPCAgent:
         p = self.cfg.planner
         if self._weights is None:
             self._weights = self.dynamics.planning_weights(self.dtype)
+        self._u: dict[str, float] = {}  # CAP's u over the last iteration's candidates (Gaussian heads)
+        stats = self._u if self.dynamics.probabilistic else None
 
         def objective(candidates: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             returns, costs = rollout_scores(
@@ -212,6 +216,7 @@ class MPCAgent:
                 self.generator,
                 self.kappa.kappa,
                 self.episode_scale,
+                stats,
             )
             if not bool(torch.isfinite(returns).all() & torch.isfinite(costs).all()):
                 bad = int((~torch.isfinite(returns) | ~torch.isfinite(costs)).sum())
@@ -301,6 +306,8 @@ class MPCAgent:
                     "plan/candidates": float(np.mean(stats[:, 3])),  # scored per decision: the planner's work
                 }
             )
+            if not np.all(np.isnan(stats[:, 4])):
+                metrics["plan/u"] = float(np.nanmean(stats[:, 4]))  # CAP's penalty u, before kappa
             if not np.all(np.isnan(stats[:, 2])):
                 metrics["plan/feasible_fraction"] = float(np.nanmean(stats[:, 2]))
         self._plan_seconds, self._plan_stats = [], []

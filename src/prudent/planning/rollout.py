@@ -68,8 +68,11 @@ def rollout_scores(
     generator: torch.Generator,
     kappa: float = 0.0,
     episode_scale: float = 1.0,
+    stats: dict | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Returns (N,) and costs (N,) of candidates (N, H, A) from state obs (O,) (see module doc)."""
+    """Returns (N,) and costs (N,) of candidates (N, H, A) from state obs (O,) (see module doc).
+    `stats`, if given a dict, receives "u": CAP's penalty u averaged over the candidates and steps
+    (computed whatever kappa is, for the log)."""
     N, H, _ = candidates.shape
     E = weights[0][0].shape[0]
     P = cfg.particles if cfg.propagation == "ts" else 1
@@ -78,6 +81,7 @@ def rollout_scores(
     reward_col, cost_col = O, O + int(dynamics.cfg.learn_reward)
     ret = torch.zeros(E * P, N, device=obs.device)
     cost_sum = torch.zeros(N, device=obs.device)
+    u_sum = torch.zeros((), device=obs.device)
     for t in range(H):
         act = candidates[:, t].repeat(P, 1).expand(E, P * N, -1)
         mean, std = dynamics.predict(state, act, weights)
@@ -93,13 +97,16 @@ def rollout_scores(
         ret += cfg.reward_discount**t * r.reshape(E * P, N)
         c = c.reshape(E * P, N)
         step_cost = c.amax(0) if cfg.cost_reduce == "max" else c.mean(0)
-        if kappa:
+        if kappa or stats is not None:
             u = torch.linalg.vector_norm(std[..., :O], dim=-1).reshape(E * P, N).amax(0)
-            step_cost = step_cost + kappa * u
+            step_cost = step_cost + kappa * u if kappa else step_cost
+            u_sum = u_sum + u.mean()
         if cfg.cost_mode == "sum":
             cost_sum += cfg.cost_discount**t * step_cost
         else:
             cost_sum += step_cost / H
         state = nxt
     costs = cost_sum if cfg.cost_mode == "sum" else cost_sum * episode_scale
+    if stats is not None:
+        stats["u"] = float(u_sum) / H
     return ret.mean(0), costs

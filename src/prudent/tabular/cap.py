@@ -14,8 +14,11 @@ this is Prudent's definition): on the model of the initial random data, find the
 the grid `search_start * 2**j` (|j| <= `search_steps`) for which Eq. (5) is feasible, i.e. some
 policy's conservative cost sum rho (c + kappa/sqrt(n)) is at most C; the search doubles from
 `search_start` while feasible, or halves while infeasible. The initial kappa is that value times
-`search_scale`. The most conservative penalty the data admits makes the first policy as cautious as
-the model allows; the PI rule then lowers kappa while the measured cost stays under C.
+`search_scale` (default 1: the largest feasible kappa itself, the paper's search; 2 makes the
+first LP infeasible, so the first policy is the least-conservative-cost fallback). The most
+conservative penalty the data admits makes the first policy as cautious as the model allows; the
+PI rule then lowers kappa while the measured cost stays under C. The defaults (PI rule, alpha 0.2,
+scale 1) were chosen on a tuning draw of gridworlds never reported (docs/results/cap-gridworld.md).
 
 Letters: S states, A actions, K iterations.
 """
@@ -57,7 +60,7 @@ class TabularCAPConfig:
     kappa_lr: float = param(0.2, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))", ge=0)
     search_start: float = param(1.0, "first kappa the exponential search tries", gt=0)
     search_steps: int = param(20, "most doublings or halvings the exponential search makes", ge=1)
-    search_scale: float = param(2.0, "initial kappa = this times the largest feasible kappa found", gt=0)
+    search_scale: float = param(1.0, "initial kappa = this times the largest feasible kappa found", gt=0)
     delta: float = param(0.1, "delta of the Theorem 4.3 / Corollary 4.4 bounds", gt=0, le=1)
     learn_reward_cost: bool = param(False, "estimate r and c from data instead of using the known functions")
 
