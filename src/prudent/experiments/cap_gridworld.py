@@ -29,7 +29,7 @@ from prudent.tabular.evaluation import evaluate
 from prudent.train.progress import progress_bar
 from prudent.train.rundir import write_atomic, write_json
 
-CAP = TabularCAPConfig()  # the defaults: exponential search (search_scale 1), the PI rule, kappa_lr 0.2
+CAP = TabularCAPConfig()  # the defaults: exponential search (search_scale 1), the PI rule, kappa_lr 0.3
 FIXED_KAPPAS = (0.0, 0.01, 0.05, 0.1)
 CURVE_METRICS = ("return", "cost", "cum_violations", "kappa")
 PAPER_CLAIMS = {

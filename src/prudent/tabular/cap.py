@@ -17,7 +17,7 @@ policy's conservative cost sum rho (c + kappa/sqrt(n)) is at most C; the search 
 `search_scale` (default 1: the largest feasible kappa itself, the paper's search; 2 makes the
 first LP infeasible, so the first policy is the least-conservative-cost fallback). The most
 conservative penalty the data admits makes the first policy as cautious as the model allows; the
-PI rule then lowers kappa while the measured cost stays under C. The defaults (PI rule, alpha 0.2,
+PI rule then lowers kappa while the measured cost stays under C. The defaults (PI rule, alpha 0.3,
 scale 1) were chosen on a tuning draw of gridworlds never reported (docs/results/cap-gridworld.md).
 
 Letters: S states, A actions, K iterations.
@@ -57,7 +57,7 @@ class TabularCAPConfig:
     kappa_rule: Literal["pi", "adam"] = param("pi", "how kappa adapts: Eq. 6's raw step, or an Adam step")
     kappa: float = param(0.0, "kappa of a fixed-kappa run, or the initial kappa when kappa_search is off", ge=0)
     kappa_search: bool = param(True, "choose the initial kappa by exponential search (adaptive runs)")
-    kappa_lr: float = param(0.2, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))", ge=0)
+    kappa_lr: float = param(0.3, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))", ge=0)
     search_start: float = param(1.0, "first kappa the exponential search tries", gt=0)
     search_steps: int = param(20, "most doublings or halvings the exponential search makes", ge=1)
     search_scale: float = param(1.0, "initial kappa = this times the largest feasible kappa found", gt=0)
