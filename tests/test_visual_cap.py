@@ -222,3 +222,20 @@ def test_prudent_reproduce_cap_carracing_runs_end_to_end(tmp_path):
     quality = json.loads((tmp_path / "runs" / "cap-s0" / "eval.json").read_text())["model_quality"]
     assert quality["steps"] == 4 and (tmp_path / "q.png").stat().st_size > 1000
     assert set(quality["cost"]) == {"mae", "bias", "correlation"}
+
+
+def test_episodes_are_checkpointed_compressed_and_restored_exactly():
+    from prudent.agents.visual_cap import pack_episode, unpack_episode
+
+    rng = np.random.default_rng(0)
+    episode = {
+        "obs": (rng.integers(0, 4, (9, 64, 64, 3)) * 8).astype(np.uint8),
+        "act": rng.standard_normal((8, 3)).astype(np.float32),
+        "reward": rng.standard_normal(8).astype(np.float32),
+        "cost": np.ones(8, dtype=np.float32),
+    }
+    packed = pack_episode(episode)
+    assert isinstance(packed["obs"], bytes) and len(packed["obs"]) < episode["obs"].nbytes / 2
+    for restored in (unpack_episode(packed), unpack_episode(episode)):  # packed, and an older raw one
+        assert set(restored) == set(episode)
+        assert all(np.array_equal(restored[k], episode[k]) for k in episode)

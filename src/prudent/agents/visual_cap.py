@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import time
+import zlib
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -96,6 +97,20 @@ class VisualCAPConfig:
         validate(self)
 
 
+def pack_episode(episode: dict[str, np.ndarray]) -> dict:
+    """An episode with its uint8 images zlib-compressed (Car-Racing's 5-bit frames: about 12x)."""
+    obs = episode["obs"]
+    return {**episode, "obs": zlib.compress(obs.tobytes(), 1), "obs_shape": obs.shape}
+
+
+def unpack_episode(packed: dict) -> dict[str, np.ndarray]:
+    """`pack_episode` undone; an episode stored uncompressed (older checkpoints) passes as it is."""
+    if "obs_shape" not in packed:
+        return dict(packed)
+    obs = np.frombuffer(zlib.decompress(packed["obs"]), dtype=np.uint8).reshape(packed["obs_shape"])
+    return {**{k: v for k, v in packed.items() if k != "obs_shape"}, "obs": obs.copy()}
+
+
 class VisualCAPAgent:
     """Visual CAP over image observations; see the module docstring."""
 
@@ -135,6 +150,7 @@ class VisualCAPAgent:
         )
         self.discounts = self.cost_discount ** torch.arange(p.horizon, dtype=torch.float32, device=self.device)
         self.episodes_data: list[dict[str, np.ndarray]] = []
+        self._packed: list[dict] = []  # the same episodes with their images compressed, for checkpoints
         self.episodes = 0
         self.trained = False
         self.reset_episode()
@@ -291,14 +307,14 @@ class VisualCAPAgent:
     def update(self, episode: EpisodeStats) -> dict[str, float]:
         metrics: dict[str, float] = {}
         if self.current["act"]:
-            self.episodes_data.append(
-                {
-                    "obs": np.stack(self.current["obs"]),
-                    "act": np.stack(self.current["act"]),
-                    "reward": np.asarray(self.current["reward"], dtype=np.float32),
-                    "cost": np.asarray(self.current["cost"], dtype=np.float32),
-                }
-            )
+            episode_data = {
+                "obs": np.stack(self.current["obs"]),
+                "act": np.stack(self.current["act"]),
+                "reward": np.asarray(self.current["reward"], dtype=np.float32),
+                "cost": np.asarray(self.current["cost"], dtype=np.float32),
+            }
+            self.episodes_data.append(episode_data)
+            self._packed.append(pack_episode(episode_data))
         if self._plan_stats:
             stats = np.array(self._plan_stats)
             metrics.update(
@@ -331,7 +347,7 @@ class VisualCAPAgent:
             "ensemble_opt": self.ensemble_opt.state_dict(),
             "generator": self.generator.get_state(),
             "rng": self.rng.bit_generator.state,
-            "episodes_data": self.episodes_data,
+            "episodes_data": self._packed,
             "episodes": self.episodes,
             "trained": self.trained,
             "kappa": self.kappa.state_dict(),
@@ -344,7 +360,8 @@ class VisualCAPAgent:
         self.ensemble_opt.load_state_dict(state["ensemble_opt"])
         self.generator.set_state(state["generator"])
         self.rng.bit_generator.state = state["rng"]
-        self.episodes_data = list(state["episodes_data"])
+        self.episodes_data = [unpack_episode(e) for e in state["episodes_data"]]
+        self._packed = [pack_episode(e) for e in self.episodes_data]
         self.episodes = int(state["episodes"])
         self.trained = bool(state["trained"])
         self.kappa.load_state_dict(state["kappa"])
