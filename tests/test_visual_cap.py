@@ -239,3 +239,33 @@ def test_episodes_are_checkpointed_compressed_and_restored_exactly():
     for restored in (unpack_episode(packed), unpack_episode(episode)):  # packed, and an older raw one
         assert set(restored) == set(episode)
         assert all(np.array_equal(restored[k], episode[k]) for k in episode)
+
+
+def _random_steps(agent: VisualCAPAgent, steps: int) -> np.ndarray:
+    """Feed `agent` one episode of `steps` random ImageEnv steps; the last observation."""
+    env = ImageEnv()
+    obs, _ = env.reset(seed=0)
+    env.action_space.seed(0)
+    for _ in range(steps):
+        action = env.action_space.sample()
+        nxt, r, terminated, _, info = env.step(action)
+        agent.observe(obs, action, r, info["cost"], nxt, terminated, info)
+        obs = nxt
+    return obs
+
+
+def test_bfloat16_training_runs_and_keeps_float32_weights():
+    agent = _agent(train_dtype="bfloat16")
+    _random_steps(agent, 8)
+    metrics = agent.update(EpisodeStats(0.0, 0.0, 8, 8))
+    assert np.isfinite(metrics["model/loss"]) and agent.trained
+    assert all(p.dtype == torch.float32 for p in agent.model.parameters())
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cap_visual_trains_and_plans_on_cuda():
+    agent = _agent(device="cuda")
+    env, obs = ImageEnv(), _random_steps(agent, 8)
+    agent.update(EpisodeStats(0.0, 0.0, 8, 8))
+    action = agent.act(obs)
+    assert env.action_space.contains(action) and next(agent.model.parameters()).is_cuda

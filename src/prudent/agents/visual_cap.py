@@ -84,6 +84,9 @@ class VisualCAPConfig:
     chunk: int = param(50, "steps per chunk", ge=2)
     lr: float = param(1e-3, "Adam learning rate of the model and of the ensemble", gt=0)
     grad_clip: float = param(1000.0, "gradient norm clip", gt=0)
+    train_dtype: Literal["float32", "bfloat16", "auto"] = param(
+        "auto", "precision of the model's forward pass in training (autocast; weights and grads stay float32)"
+    )
     action_noise: float = param(0.3, "std of the Gaussian noise added to planned actions while training", ge=0)
     penalty_scale: float = param(10000.0, "u's multiplier in the cost: c_hat + kappa * this * u", ge=0)
     kappa: float = param(0.1, "CAP's penalty scale (the initial value when adaptive)", ge=0)
@@ -141,6 +144,7 @@ class VisualCAPAgent:
             cfg.kappa, cfg.kappa_lr, self.cost_limit, adaptive=cfg.adaptive_kappa, rule=cfg.kappa_rule
         )
         self.dtype = resolve_dtype(p.dtype, self.device)
+        self.train_dtype = resolve_dtype(cfg.train_dtype, self.device)
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self.warm = ShiftedPlan(p.horizon, self.lower, self.upper)
@@ -284,7 +288,10 @@ class VisualCAPAgent:
         for _ in range(steps):
             chunk = self.sample_chunks(self.cfg.batch, self.cfg.chunk)
             images = preprocess(chunk["obs"], self.generator)
-            loss, metrics, seq = self.model.loss(images, chunk["act"], chunk["reward"], chunk["cost"], self.generator)
+            with torch.autocast(self.device.type, dtype=self.train_dtype, enabled=self.train_dtype != torch.float32):
+                loss, metrics, seq = self.model.loss(
+                    images, chunk["act"], chunk["reward"], chunk["cost"], self.generator
+                )
             if not bool(torch.isfinite(loss)):
                 raise NonFiniteError(f"the latent model's loss is not finite ({metrics})")
             self.model_opt.zero_grad(set_to_none=True)
