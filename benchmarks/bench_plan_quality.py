@@ -1,0 +1,180 @@
+"""Plan quality against planning work: each planner option of the one CEM core on fixed trained
+models, in real episodes.
+
+For each task, a model is trained once with the paper's planner (`prudent train`, kept under
+OUT/models/TASK; a later call reuses it) and then frozen: every option plans with the same saved
+ensemble, on the same episode seeds, and nothing is refit. Per option the benchmark reports the
+seconds and model GFLOP per decision (candidates scored x horizon x ensemble rows x the members'
+multiply-adds), and the episodes' return, cost and violations, with their ratios to the paper's
+planner. The CPU model and its vector extensions are recorded beside the figures.
+
+Tasks: `cap` (CAP, the `cpu` preset of `prudent reproduce cap-halfcheetah`, on
+HalfCheetahVelocity-v0) and `rce` (RCE, the `cpu` preset of `prudent reproduce rce-goal`, on
+PointGoal1-v0). Options: `paper` (the preset's plain CEM, every iteration: the reference),
+`warm-2` (2 iterations after a
+warm start), `icem` (coloured noise beta 2, 30% of the elites kept and shifted, the population
+shrinking by 1.25 per iteration), `converged` (stop once the elite variance is under 0.01).
+
+    python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
+        [--out runs/plan-quality] [--json docs/results/raw/plan-quality.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from prudent import envs
+from prudent.agents import algo_spec
+from prudent.experiments import cap_halfcheetah, rce_goal
+from prudent.planning.precision import cpu_info
+from prudent.seeding import derive_seed
+from prudent.train.loop import resolve_config, train
+from prudent.train.rundir import CHECKPOINTS, load_checkpoint
+
+TASKS: dict[str, tuple[str, str, list[str]]] = {  # task: (algorithm, env, training overrides)
+    "cap": ("cap", "HalfCheetahVelocity-v0", cap_halfcheetah.PRESETS["cpu"]),
+    "rce": ("rce", "PointGoal1-v0", [*rce_goal.PRESETS["cpu"]["all"], *rce_goal.PRESETS["cpu"]["rce"]]),
+}
+OPTIONS: dict[str, list[str]] = {
+    "paper": [],
+    "warm-2": ["agent.planner.warm_iterations=2"],
+    "icem": [
+        "agent.planner.noise_beta=2.0",
+        "agent.planner.keep_elites=0.3",
+        "agent.planner.population_decay=1.25",
+        "agent.planner.shift_elites=true",
+    ],
+    "converged": ["agent.planner.epsilon=0.01"],
+}
+EVAL_SEED = 777  # episode resets: derive_seed(EVAL_SEED, seed), never a training reset
+
+
+def trained_model(task: str, out: Path, episodes: int, threads: int) -> Path:
+    """The run directory of `task`'s model, trained now unless a finished one is there."""
+    algo, env_id, overrides = TASKS[task]
+    run_dir = out / "models" / task
+    summary = run_dir / "summary.json"
+    if summary.is_file() and json.loads(summary.read_text()).get("status") == "finished":
+        return run_dir
+    cfg, agent_cfg = resolve_config(algo, env_id, overrides=[*overrides, f"agent.threads={threads}"])
+    cfg.episodes, cfg.seed, cfg.tensorboard, cfg.checkpoint_every = episodes, 0, False, 1
+    train(run_dir, cfg, agent_cfg, resume=(run_dir / "config.yaml").is_file(), progress=False)
+    return run_dir
+
+
+def model_flops_per_row(agent) -> float:
+    """Multiply-adds x 2 of one row through one planning member of the ensemble."""
+    return 2.0 * sum(layer.weight.shape[1] * layer.weight.shape[2] for layer in agent.dynamics.net.layers)
+
+
+def episode(agent, env, seed: int) -> dict:
+    """One real episode planned by the frozen `agent` (no observe, no refit)."""
+    obs, _ = env.reset(seed=seed)
+    agent.warm.reset()
+    agent._plan_seconds, agent._plan_stats = [], []
+    discount = env.unwrapped.cost_discount
+    ret, cost, t, done = 0.0, 0.0, 0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+        ret, cost, t = ret + float(reward), cost + discount**t * float(info["cost"]), t + 1
+        done = terminated or truncated
+    stats = np.array(agent._plan_stats)
+    return {
+        "return": ret,
+        "cost": cost,
+        "violation": cost > env.unwrapped.cost_limit,
+        "plan_s": float(np.mean(agent._plan_seconds)),
+        "candidates": float(stats[:, 3].mean()),
+    }
+
+
+def measure(task: str, run_dir: Path, option: str, seeds: int, threads: int) -> dict:
+    algo, env_id, overrides = TASKS[task]
+    cfg, agent_cfg = resolve_config(algo, env_id, overrides=[*overrides, *OPTIONS[option], f"agent.threads={threads}"])
+    env = envs.make(env_id, **cfg.env_kwargs)
+    agent = algo_spec(algo).make_agent(env, agent_cfg, 0)
+    checkpoint, _ = load_checkpoint(run_dir / CHECKPOINTS)
+    agent.load_state_dict(checkpoint["agent"])
+    rows = [episode(agent, env, derive_seed(EVAL_SEED, s)) for s in range(seeds)]
+    p = agent_cfg.planner
+    members = agent.dynamics.cfg.elites or agent.dynamics.cfg.members
+    rows_per_candidate = members * (p.rollout.particles if p.rollout.propagation == "ts" else 1)
+    candidates = float(np.mean([r["candidates"] for r in rows]))
+    return {
+        "episodes": rows,
+        "plan_s": float(np.mean([r["plan_s"] for r in rows])),
+        "candidates": candidates,
+        "gflop": candidates * p.horizon * rows_per_candidate * model_flops_per_row(agent) / 1e9,
+        "return": float(np.mean([r["return"] for r in rows])),
+        "return_std": float(np.std([r["return"] for r in rows])),
+        "cost": float(np.mean([r["cost"] for r in rows])),
+        "violations": int(sum(r["violation"] for r in rows)),
+    }
+
+
+def table(result: dict) -> list[str]:
+    lines = [
+        "| task | option | s / decision | GFLOP / decision | speed-up vs paper | return | return vs paper | cost "
+        "| violations |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for task, options in result["tasks"].items():
+        base = options["paper"]
+        for name, m in options.items():
+            lines.append(
+                f"| {task} | {name} | {m['plan_s']:.4f} | {m['gflop']:.3f} | {base['plan_s'] / m['plan_s']:.2f}x "
+                f"| {m['return']:.1f} ± {m['return_std']:.1f} | {m['return'] / base['return']:.3f} "
+                f"| {m['cost']:.2f} | {m['violations']} of {len(m['episodes'])} |"
+            )
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", default="cap,rce", help=f"comma-separated: {', '.join(TASKS)}")
+    parser.add_argument("--options", default=",".join(OPTIONS), help=f"comma-separated: {', '.join(OPTIONS)}")
+    parser.add_argument("--seeds", type=int, default=3, help="evaluation episodes per option (one per seed)")
+    parser.add_argument("--train-episodes", type=int, default=10, help="episodes of the model's training run")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=Path("runs/plan-quality"))
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override, every run")
+    args = parser.parse_args()
+    tasks, options = args.tasks.split(","), args.options.split(",")
+    unknown = sorted(set(tasks) - set(TASKS)) + sorted(set(options) - set(OPTIONS))
+    if unknown:
+        parser.error(f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}")
+    if "paper" not in options:
+        options.insert(0, "paper")  # the reference every ratio is taken against
+    for task in tasks:
+        algo, env_id, overrides = TASKS[task]
+        TASKS[task] = (algo, env_id, [*overrides, *args.set])
+    torch.set_num_threads(args.threads)
+    result = {"date": time.strftime("%Y-%m-%d"), "cpu": cpu_info(), "threads": args.threads, "tasks": {}}
+    for task in tasks:
+        run_dir = trained_model(task, args.out, args.train_episodes, args.threads)
+        result["tasks"][task] = {}
+        for option in options:
+            result["tasks"][task][option] = measure(task, run_dir, option, args.seeds, args.threads)
+            print(
+                json.dumps(
+                    {task: {option: {k: v for k, v in result["tasks"][task][option].items() if k != "episodes"}}}
+                ),
+                flush=True,
+            )
+    lines = table(result)
+    print("\n".join(lines))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({**result, "table": lines}, indent=1) + "\n")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
