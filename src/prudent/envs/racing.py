@@ -17,6 +17,7 @@ with `pip install "gymnasium[box2d]"` (prudent installs them); the render needs 
 from __future__ import annotations
 
 import os
+import warnings
 from typing import ClassVar
 
 import gymnasium as gym
@@ -35,7 +36,9 @@ def _track_env():
     """CarRacing-v3 that skips the 96 x 96 `state_pixels` frame its step draws (unused here; the
     drawing is most of a step's time), built on first use because Box2D is an optional import."""
     try:
-        from gymnasium.envs.box2d.car_racing import CarRacing
+        with warnings.catch_warnings():  # Box2D's SWIG types warn on import; as errors they crash the import
+            warnings.simplefilter("ignore", DeprecationWarning)
+            from gymnasium.envs.box2d.car_racing import CarRacing
     except ImportError as err:  # gymnasium raises DependencyNotInstalled, an ImportError
         raise ImportError('CarRacingSkid-v0 needs Box2D and pygame: pip install "gymnasium[box2d]"') from err
 
