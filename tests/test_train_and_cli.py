@@ -89,7 +89,8 @@ def test_cli_errors_are_clear(capsys):
     assert main(["train", "tabular-cap", "Gridworld8x8-v0", "--set", "agent.kappa_rate=1", "--no-progress"]) == 2
     assert "unknown key 'kappa_rate'" in capsys.readouterr().err
     assert main(["reproduce", "cap-gridwrld"]) == 2
-    assert "valid choices: cap-gridworld" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "did you mean 'cap-gridworld'?" in err and "valid choices: cap-carracing, cap-gridworld," in err
 
 
 def test_cli_train_resume_and_plot(tmp_path, capsys):
