@@ -76,7 +76,7 @@ def model_flops_per_row(agent) -> float:
 def episode(agent, env, seed: int) -> dict:
     """One real episode planned by the frozen `agent` (no observe, no refit)."""
     obs, _ = env.reset(seed=seed)
-    agent.warm.reset()
+    agent.reset_episode()
     agent._plan_seconds, agent._plan_stats = [], []
     discount = env.unwrapped.cost_discount
     ret, cost, t, done = 0.0, 0.0, 0, False

@@ -63,10 +63,8 @@ def evaluate(
     rows, frames, steps = [], [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=derive_seed(seed, k))
-        if hasattr(agent, "reset_episode"):  # a latent filter and a warm start begin afresh
+        if hasattr(agent, "reset_episode"):  # planners: the warm start (and a latent filter) begin afresh
             agent.reset_episode()
-        elif hasattr(agent, "warm"):  # an MPC agent's warm start begins each episode afresh
-            agent.warm.reset()
         frames += [env.render()] if render else []
         ret, cost, length, done = 0.0, 0.0, 0, False
         while not done:

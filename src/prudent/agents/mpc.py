@@ -318,8 +318,12 @@ class MPCAgent:
             start = time.perf_counter()
             metrics.update(self.fit())
             metrics["time/fit_s"] = time.perf_counter() - start
-        self.warm.reset()
+        self.reset_episode()
         return metrics
+
+    def reset_episode(self) -> None:
+        """A new episode: the warm start begins afresh."""
+        self.warm.reset()
 
     def data(self) -> dict[str, torch.Tensor]:
         return {k: torch.from_numpy(np.stack(v)) for k, v in self.buffer.items()}
