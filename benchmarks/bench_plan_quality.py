@@ -56,12 +56,15 @@ EVAL_SEED = 777  # episode resets: derive_seed(EVAL_SEED, seed), never a trainin
 
 
 def trained_model(task: str, out: Path, episodes: int, threads: int) -> Path:
-    """The run directory of `task`'s model, trained now unless a finished one is there."""
+    """The run directory of `task`'s model, trained now unless one of at least `episodes` is there
+    (a shorter one is resumed to `episodes`)."""
     algo, env_id, overrides = TASKS[task]
     run_dir = out / "models" / task
     summary = run_dir / "summary.json"
-    if summary.is_file() and json.loads(summary.read_text()).get("status") == "finished":
-        return run_dir
+    if summary.is_file():
+        done = json.loads(summary.read_text())
+        if done.get("status") == "finished" and done.get("episodes", 0) >= episodes:
+            return run_dir
     cfg, agent_cfg = resolve_config(algo, env_id, overrides=[*overrides, f"agent.threads={threads}"])
     cfg.episodes, cfg.seed, cfg.tensorboard, cfg.checkpoint_every = episodes, 0, False, 1
     train(run_dir, cfg, agent_cfg, resume=(run_dir / "config.yaml").is_file(), progress=False)

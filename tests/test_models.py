@@ -43,6 +43,23 @@ def test_members_are_independent_batched_mlps():
     assert torch.allclose(out2[1], out[1] + 5.0)
 
 
+def test_inference_in_cache_sized_blocks_equals_one_pass(monkeypatch):
+    import prudent.models.ensemble as ensemble
+
+    net = EnsembleMLP(3, 5, 4, (16, 16))
+    x = torch.randn(3, 37, 5)
+    whole = net(x).detach()  # autograd on: one pass over all rows
+    # blocks of 10 rows (3 members x 16 wide x 4 bytes x 10 = 1920 bytes): 4 blocks, the last of 7 rows
+    monkeypatch.setattr(ensemble, "INFERENCE_BLOCK_BYTES", 3 * 16 * 4 * 10)
+    calls = []
+    layers = net._layers
+    monkeypatch.setattr(net, "_layers", lambda h, w, inplace: calls.append(h.shape[1]) or layers(h, w, inplace))
+    with torch.no_grad():
+        blocked = net(x)
+    assert calls == [10, 10, 10, 7]
+    assert blocked.dtype == torch.float32 and torch.allclose(blocked, whole, atol=1e-6)
+
+
 def test_ensemble_fits_a_nonlinear_function_and_is_uncertain_off_the_data(gaussian_model):
     m = gaussian_model
     grid = torch.linspace(-0.9, 0.9, 50).view(-1, 1)

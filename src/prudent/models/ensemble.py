@@ -6,6 +6,12 @@ Weights are (E, in, out) tensors and a layer is one `torch.baddbmm` over the sta
 no Python loop ever runs over members or particles. `forward` takes (E, N, I) inputs. For fast
 planning, `cast_weights(dtype)` returns a frozen copy of the weights in bfloat16 that `forward`
 uses through `weights=`: hidden activations are bfloat16, the output is returned in float32.
+
+At inference (no autograd graph) the rows go through the layers in blocks whose widest activation
+is at most `INFERENCE_BLOCK_BYTES`, so that a block's activations stay in the processor's cache
+between layers instead of streaming through memory: measured 1.65x faster on (5, 2000, 200)
+activations and 1.19x on (4, 500, 1024) against whole tensors, float32, one thread
+(docs/results/planner-bench.md).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+INFERENCE_BLOCK_BYTES = 4 * 2**20
 ACTIVATIONS = {"silu": nn.functional.silu, "relu": nn.functional.relu, "tanh": torch.tanh}
 
 
@@ -52,13 +59,25 @@ class EnsembleMLP(nn.Module):
         """(E, N, I) -> (E, N, D) float32. `weights`: a `cast_weights` copy to compute in its dtype."""
         if weights is None:
             weights = [(layer.weight, layer.bias) for layer in self.layers]
+        if torch.is_grad_enabled():
+            return self._layers(x, weights, inplace=False)
+        members, rows = x.shape[0], x.shape[1]
+        widest = max(w.shape[-1] for w, _ in weights)
+        block = max(1, INFERENCE_BLOCK_BYTES // (members * widest * weights[0][0].element_size()))
+        if rows <= block:
+            return self._layers(x, weights, inplace=True)
+        out = torch.empty(members, rows, weights[-1][0].shape[-1], dtype=torch.float32, device=x.device)
+        for start in range(0, rows, block):  # a few cache-sized blocks, not a loop over rows
+            out[:, start : start + block] = self._layers(x[:, start : start + block], weights, inplace=True)
+        return out
+
+    def _layers(self, x: torch.Tensor, weights: list[tuple[torch.Tensor, torch.Tensor]], inplace: bool) -> torch.Tensor:
         h = x.to(weights[0][0].dtype)
         last = len(weights) - 1
-        inplace = not torch.is_grad_enabled()  # activations in place when no graph is recorded
         for i, (w, b) in enumerate(weights):
             h = torch.baddbmm(b, h, w)
             if i < last:
-                h = self._activate(h, inplace)
+                h = self._activate(h, inplace)  # in place when no graph is recorded
         return h.float()
 
     def _activate(self, h: torch.Tensor, inplace: bool) -> torch.Tensor:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import itertools
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,10 +81,10 @@ def matmul_peak(dtype: torch.dtype, members: int, rows: int, width: int, reps: i
     return 2 * members * rows * width * width / statistics.median(times) / 1e9
 
 
-def time_planner(c: BenchConfig, dtype: torch.dtype, repeats: int) -> float:
-    """Median seconds per planning call."""
+def planner_call(c: BenchConfig, dtype: torch.dtype, seed: int = 0) -> Callable[[], None]:
+    """One full planning call of size `c` (every CEM iteration run) on an untrained ensemble."""
     cfg = DynamicsConfig(members=c.members, elites=c.members, hidden=c.hidden, head=c.head, activation=c.activation)
-    model = EnsembleDynamics(c.obs, c.act, cfg, seed=0)
+    model = EnsembleDynamics(c.obs, c.act, cfg, seed=seed)
     weights = model.planning_weights(dtype)
     rollout = RolloutConfig(
         propagation="ts",
@@ -92,15 +93,16 @@ def time_planner(c: BenchConfig, dtype: torch.dtype, repeats: int) -> float:
         cost_reduce="mean" if c.kappa else "max",
     )
     fns = _step_fns(2)
-    gen = torch.Generator().manual_seed(0)
-    obs = torch.randn(c.obs)
+    gen = torch.Generator().manual_seed(seed)
+    obs = torch.randn(c.obs, generator=torch.Generator().manual_seed(seed))
     lower, upper = -torch.ones(c.act), torch.ones(c.act)
     rule = lambda r, k: elites.constrained(r, k, k=max(5, c.samples // 10), threshold=1.0)  # noqa: E731
 
     def objective(x):
         return rollout_scores(model, weights, obs, x, fns, rollout, gen, c.kappa, 100.0)
 
-    def call():
+    @torch.no_grad()
+    def call() -> None:
         cem(
             objective,
             torch.zeros(c.horizon, c.act),
@@ -113,13 +115,18 @@ def time_planner(c: BenchConfig, dtype: torch.dtype, repeats: int) -> float:
             generator=gen,
         )
 
-    with torch.no_grad():
-        call()  # warm-up
-        times = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            call()
-            times.append(time.perf_counter() - start)
+    return call
+
+
+def time_planner(c: BenchConfig, dtype: torch.dtype, repeats: int) -> float:
+    """Median seconds per planning call, after one warm-up call."""
+    call = planner_call(c, dtype)
+    call()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - start)
     return statistics.median(times)
 
 
