@@ -6,7 +6,9 @@ weights). Both sides plan with the same network: members of 4 hidden layers (Omn
 has four, always) with a Gaussian head and SiLU (OmniSafe's `swish`), the same particles per
 member, the reward and the cost as known functions of the predicted state. `cce` is the plain
 constrained planner (Prudent: kappa = 0); `cap` adds the uncertainty penalty (Prudent: kappa = 1,
-OmniSafe: its CAPPlanner with lagrange 1).
+OmniSafe: its CAPPlanner with lagrange 1). On the RCE sizes, `rce` is what each library runs for
+RCE: Prudent's RCE network (3 hidden layers, deterministic, ReLU, the worst member's cost) against
+OmniSafe's RCEPlanner on its one network (4 hidden layers, Gaussian, swish).
 
 Sizes (samples x particles, horizon, iterations, members x layers x width):
 - A: 512 x 20, H 7, 5 iterations, 5 x 4 x 200 (OmniSafe's CAP-PETS defaults; O = 17, A = 6)
@@ -51,7 +53,7 @@ SIZES = {
     "C": dict(obs=24, act=2, members=4, width=1024, samples=500, particles=1, horizon=8, iterations=8),
     "D": dict(obs=24, act=2, members=4, width=200, samples=500, particles=1, horizon=8, iterations=8),
 }
-PLANNERS = ("cce", "cap")
+PLANNERS = {"A": ("cce", "cap"), "B": ("cce", "cap"), "C": ("cce", "cap", "rce"), "D": ("cce", "cap", "rce")}
 LAYERS = 4
 
 
@@ -60,13 +62,14 @@ def _prudent_call(size: dict, planner: str):
 
     from prudent.planning.bench import BenchConfig, planner_call
 
+    rce = planner == "rce"
     c = BenchConfig(
         obs=size["obs"],
         act=size["act"],
         members=size["members"],
-        hidden=(size["width"],) * LAYERS,
-        head="gaussian",
-        activation="silu",
+        hidden=(size["width"],) * (3 if rce else LAYERS),
+        head="deterministic" if rce else "gaussian",
+        activation="relu" if rce else "silu",
         samples=size["samples"],
         horizon=size["horizon"],
         iterations=size["iterations"],
@@ -98,6 +101,7 @@ def _omnisafe_call(size: dict, planner: str):
     from omnisafe.algorithms.model_based.base.ensemble import EnsembleDynamicsModel
     from omnisafe.algorithms.model_based.planner.cap import CAPPlanner
     from omnisafe.algorithms.model_based.planner.cce import CCEPlanner
+    from omnisafe.algorithms.model_based.planner.rce import RCEPlanner
     from omnisafe.utils.config import Config
 
     torch.manual_seed(0)
@@ -124,9 +128,9 @@ def _omnisafe_call(size: dict, planner: str):
         num_elites=max(5, size["samples"] // 10), momentum=0.1, epsilon=0.001, init_var=0.25,
     )  # fmt: skip
     kwargs = dict(cost_limit=1.0)
-    cls = CCEPlanner
+    cls = {"cce": CCEPlanner, "cap": CAPPlanner, "rce": RCEPlanner}[planner]
     if planner == "cap":
-        cls, kwargs["lagrange"] = CAPPlanner, 1.0
+        kwargs["lagrange"] = 1.0
     plan = cls(dynamics, planner_cfgs, 0.99, 0.99, (obs,), (act,), 1.0, -1.0, device, **kwargs)
     state = torch.randn(1, obs)
 
@@ -207,7 +211,7 @@ def main() -> None:
     try:
         for size in sizes:
             entry = {"config": SIZES[size] | {"layers": LAYERS}}
-            for planner in PLANNERS:
+            for planner in PLANNERS[size]:
                 seconds = {"prudent": [], "omnisafe": []}
                 for _ in range(args.repeats):  # alternate, so drift on a shared machine hits both alike
                     for library, w in workers.items():
