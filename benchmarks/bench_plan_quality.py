@@ -80,20 +80,20 @@ def episode(agent, env, seed: int) -> dict:
     """One real episode planned by the frozen `agent` (no observe, no refit)."""
     obs, _ = env.reset(seed=seed)
     agent.reset_episode()
-    agent._plan_seconds, agent._plan_stats = [], []
+    agent.plan_metrics()  # forget any earlier decisions
     discount = env.unwrapped.cost_discount
     ret, cost, t, done = 0.0, 0.0, 0, False
     while not done:
         obs, reward, terminated, truncated, info = env.step(agent.act(obs))
         ret, cost, t = ret + float(reward), cost + discount**t * float(info["cost"]), t + 1
         done = terminated or truncated
-    stats = np.array(agent._plan_stats)
+    plans = agent.plan_metrics()
     return {
         "return": ret,
         "cost": cost,
         "violation": cost > env.unwrapped.cost_limit,
-        "plan_s": float(np.mean(agent._plan_seconds)),
-        "candidates": float(stats[:, 3].mean()),
+        "plan_s": plans["time/plan_s"],
+        "candidates": plans["plan/candidates"],
     }
 
 

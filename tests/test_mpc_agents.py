@@ -74,6 +74,20 @@ def test_cap_kappa_updates_once_per_episode_from_the_real_cost():
     assert agent.update(EpisodeStats(0.0, 0.0, 10, 10))["safety/kappa"] == 0.0
 
 
+def test_plan_metrics_count_the_planners_work_and_then_forget_it():
+    _, agent, obs = agent_with_random_data("ccem", 40)
+    agent.episodes = agent.cfg.random_episodes  # past the random episodes: the agent plans
+    agent.fit()
+    assert agent.plan_metrics() == {}
+    for _ in range(3):
+        agent.act(obs)
+    metrics = agent.plan_metrics()
+    p = agent.cfg.planner  # plain CEM scores every sample of every iteration
+    assert metrics["plan/candidates"] == p.samples * p.iterations == 48
+    assert metrics["time/plan_s"] > 0 and np.isfinite(metrics["plan/elite_return"])
+    assert agent.plan_metrics() == {}
+
+
 def test_mpc_checkpoint_round_trip(tmp_path):
     _, acfg = resolve_config("pets", "ToyPointHazard-v0", overrides=TINY[2:])
     env = envs.make("ToyPointHazard-v0")

@@ -295,6 +295,25 @@ class MPCAgent:
     # ----- learning ---------------------------------------------------------------------------
     def update(self, episode: EpisodeStats) -> dict[str, float]:
         self.episodes += 1
+        metrics = self.plan_metrics()
+        if self.episodes > self.cfg.random_episodes:  # kappa responds to episodes the planner acted in
+            self.kappa.update(episode.cost)
+        metrics["safety/kappa"] = self.kappa.kappa
+        if self.episodes % self.cfg.train_every == 0 or not bool(self.dynamics.fitted):
+            start = time.perf_counter()
+            metrics.update(self.fit())
+            metrics["time/fit_s"] = time.perf_counter() - start
+        self.reset_episode()
+        return metrics
+
+    def reset_episode(self) -> None:
+        """A new episode: the warm start begins afresh."""
+        self.warm.reset()
+
+    def plan_metrics(self) -> dict[str, float]:
+        """The planner's figures over the decisions since the last call (mean seconds per decision,
+        candidates scored per decision, elite return and cost, CAP's u, the feasible fraction),
+        then forgets them; empty if it has not planned."""
         metrics: dict[str, float] = {}
         if self._plan_seconds:
             stats = np.array(self._plan_stats)
@@ -311,19 +330,7 @@ class MPCAgent:
             if not np.all(np.isnan(stats[:, 2])):
                 metrics["plan/feasible_fraction"] = float(np.nanmean(stats[:, 2]))
         self._plan_seconds, self._plan_stats = [], []
-        if self.episodes > self.cfg.random_episodes:  # kappa responds to episodes the planner acted in
-            self.kappa.update(episode.cost)
-        metrics["safety/kappa"] = self.kappa.kappa
-        if self.episodes % self.cfg.train_every == 0 or not bool(self.dynamics.fitted):
-            start = time.perf_counter()
-            metrics.update(self.fit())
-            metrics["time/fit_s"] = time.perf_counter() - start
-        self.reset_episode()
         return metrics
-
-    def reset_episode(self) -> None:
-        """A new episode: the warm start begins afresh."""
-        self.warm.reset()
 
     def data(self) -> dict[str, torch.Tensor]:
         return {k: torch.from_numpy(np.stack(v)) for k, v in self.buffer.items()}

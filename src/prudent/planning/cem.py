@@ -35,7 +35,7 @@ class ICEM:
     Attributes:
         noise_beta: coloured-noise exponent beta (0: white; iCEM uses 2-3).
         keep_elites: fraction of the elites carried into the next iteration (iCEM: 0.3).
-        population_decay: samples at iteration i = max(samples / decay^i, min_population) (iCEM: 1.25).
+        population_decay: samples at iteration i = max(samples / decay^i, min(samples, min_population)) (iCEM: 1.25).
         min_population: the floor of the shrinking population (iCEM: twice the elites).
         shift_elites: carry the last iteration's kept elites, shifted one step, into the next decision.
     """
@@ -142,7 +142,7 @@ def cem(
     elite_ret = elite_cost = feasible_fraction = float("nan")
     it, evaluated, kept = 0, 0, carried
     for it in range(1, iterations + 1):
-        n = max(round(samples / icem.population_decay ** (it - 1)), icem.min_population)
+        n = max(round(samples / icem.population_decay ** (it - 1)), min(samples, icem.min_population))
         if icem.noise_beta:
             noise = coloured_noise(icem.noise_beta, n, *mean.shape, generator).to(mean)
             candidates = torch.maximum(torch.minimum(mean + std * noise, upper), lower)
