@@ -55,3 +55,25 @@ def test_cuda_agent_plans_inside_the_bounds():
     agent.episodes = cfg.random_episodes
     action = agent.act(obs)
     assert action.shape == env.action_space.shape and env.action_space.contains(action)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_ensemble_predicts_as_the_cpu_does():
+    from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
+
+    model = EnsembleDynamics(5, 2, DynamicsConfig(members=3, elites=3, hidden=(64, 64), head="gaussian"), seed=0)
+    obs, act = torch.randn(3, 700, 5), torch.randn(3, 700, 2)
+    with torch.no_grad():
+        mean, std = model.predict(obs, act, model.planning_weights())
+        model.to("cuda")
+        mean_gpu, std_gpu = model.predict(obs.cuda(), act.cuda(), model.planning_weights())
+    torch.testing.assert_close(mean_gpu.cpu(), mean, atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(std_gpu.cpu(), std, atol=1e-4, rtol=1e-4)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_planner_benchmark_runs_on_cuda():
+    from prudent.planning.bench import planner_benchmark
+
+    result = planner_benchmark(["rce-cpu"], repeats=1, device="cuda")
+    assert result["gpu"] and result["configs"]["rce-cpu"]["float32"]["seconds_per_call"] > 0

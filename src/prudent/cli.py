@@ -137,7 +137,10 @@ def _cmd_bench(args: argparse.Namespace) -> None:
     for name in names:
         if name not in CONFIGS:
             raise ConfigError(f"unknown planner configuration '{name}'; valid choices: {', '.join(CONFIGS)}")
-    result = planner_benchmark(names, repeats=args.repeats, threads=args.threads)
+    from prudent.device import resolve_device
+
+    device = str(resolve_device(args.device))
+    result = planner_benchmark(names, repeats=args.repeats, threads=args.threads, device=device)
     if not args.no_agreement:
         result["bfloat16_agreement"] = precision_agreement()
     print(json.dumps(result, indent=2))
@@ -227,6 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--configs", default="rce,rce-cpu,cap", help="comma-separated: rce, rce-cpu, cap")
     p.add_argument("--repeats", type=positive_int, default=3)
     p.add_argument("--threads", type=positive_int, default=2)
+    p.add_argument("--device", default="cpu", help="where the planner runs: cpu, cuda, cuda:N or auto")
     p.add_argument("--no-agreement", action="store_true", help="skip the bfloat16-vs-float32 plan comparison")
     p.add_argument("--out", help="also write the JSON here")
     p.set_defaults(func=_cmd_bench)

@@ -81,10 +81,12 @@ def matmul_peak(dtype: torch.dtype, members: int, rows: int, width: int, reps: i
     return 2 * members * rows * width * width / statistics.median(times) / 1e9
 
 
-def planner_call(c: BenchConfig, dtype: torch.dtype, seed: int = 0) -> Callable[[], None]:
-    """One full planning call of size `c` (every CEM iteration run) on an untrained ensemble."""
+def planner_call(c: BenchConfig, dtype: torch.dtype, seed: int = 0, device: str = "cpu") -> Callable[[], None]:
+    """One full planning call of size `c` (every CEM iteration run) on an untrained ensemble on
+    `device`; on a GPU the call waits for the device to finish (as the chosen action's copy to the
+    host does in training)."""
     cfg = DynamicsConfig(members=c.members, elites=c.members, hidden=c.hidden, head=c.head, activation=c.activation)
-    model = EnsembleDynamics(c.obs, c.act, cfg, seed=seed)
+    model = EnsembleDynamics(c.obs, c.act, cfg, seed=seed).to(device)
     weights = model.planning_weights(dtype)
     rollout = RolloutConfig(
         propagation="ts",
@@ -93,9 +95,9 @@ def planner_call(c: BenchConfig, dtype: torch.dtype, seed: int = 0) -> Callable[
         cost_reduce="mean" if c.kappa else "max",
     )
     fns = _step_fns(2)
-    gen = torch.Generator().manual_seed(seed)
-    obs = torch.randn(c.obs, generator=torch.Generator().manual_seed(seed))
-    lower, upper = -torch.ones(c.act), torch.ones(c.act)
+    gen = torch.Generator(device=device).manual_seed(seed)
+    obs = torch.randn(c.obs, generator=torch.Generator().manual_seed(seed)).to(device)
+    lower, upper = -torch.ones(c.act, device=device), torch.ones(c.act, device=device)
     rule = lambda r, k: elites.constrained(r, k, k=max(5, c.samples // 10), threshold=1.0)  # noqa: E731
 
     def objective(x):
@@ -103,10 +105,10 @@ def planner_call(c: BenchConfig, dtype: torch.dtype, seed: int = 0) -> Callable[
 
     @torch.no_grad()
     def call() -> None:
-        cem(
+        result = cem(
             objective,
-            torch.zeros(c.horizon, c.act),
-            torch.full((c.horizon, c.act), 0.5),
+            torch.zeros(c.horizon, c.act, device=device),
+            torch.full((c.horizon, c.act), 0.5, device=device),
             lower,
             upper,
             rule,
@@ -114,13 +116,14 @@ def planner_call(c: BenchConfig, dtype: torch.dtype, seed: int = 0) -> Callable[
             c.iterations,
             generator=gen,
         )
+        result.plan[0].cpu()
 
     return call
 
 
-def time_planner(c: BenchConfig, dtype: torch.dtype, repeats: int) -> float:
+def time_planner(c: BenchConfig, dtype: torch.dtype, repeats: int, device: str = "cpu") -> float:
     """Median seconds per planning call, after one warm-up call."""
-    call = planner_call(c, dtype)
+    call = planner_call(c, dtype, device=device)
     call()
     times = []
     for _ in range(repeats):
@@ -169,24 +172,30 @@ def precision_agreement(states: int = 20, seed: int = 0) -> dict:
     }
 
 
-def planner_benchmark(names: list[str], repeats: int = 3, threads: int = 2) -> dict:
+def planner_benchmark(names: list[str], repeats: int = 3, threads: int = 2, device: str = "cpu") -> dict:
+    """Per configuration: seconds per call in float32 and bfloat16 on `device`, and (on the CPU)
+    the share of the machine's batched-matmul rate the planner reaches."""
+    from prudent.planning.precision import cpu_info
+
     torch.set_num_threads(threads)
-    out: dict = {"threads": threads, "repeats": repeats, "configs": {}}
+    out: dict = {"threads": threads, "repeats": repeats, "device": device, "cpu": cpu_info(), "configs": {}}
+    if device != "cpu":
+        out["gpu"] = torch.cuda.get_device_name(torch.device(device))
     for name in names:
         c = CONFIGS[name]
         rows = c.members * c.particles * c.samples
         entry = {"config": vars(c) | {"hidden": list(c.hidden)}, "gflop_per_call": flops_per_call(c) / 1e9}
         for dtype_name, dtype in (("float32", torch.float32), ("bfloat16", torch.bfloat16)):
-            seconds = time_planner(c, dtype, repeats)
-            peak = matmul_peak(dtype, c.members, rows // c.members, max(c.hidden))
+            seconds = time_planner(c, dtype, repeats, device)
             achieved = flops_per_call(c) / seconds / 1e9
             entry[dtype_name] = {
                 "seconds_per_call": seconds,
                 "candidate_steps_per_s": c.samples * c.horizon * c.iterations / seconds,
                 "achieved_gflops": achieved,
-                "machine_matmul_gflops": peak,
-                "share_of_machine": achieved / peak,
             }
+            if device == "cpu":
+                peak = matmul_peak(dtype, c.members, rows // c.members, max(c.hidden))
+                entry[dtype_name] |= {"machine_matmul_gflops": peak, "share_of_machine": achieved / peak}
         entry["bfloat16_speedup"] = entry["float32"]["seconds_per_call"] / entry["bfloat16"]["seconds_per_call"]
         out["configs"][name] = entry
     return out
