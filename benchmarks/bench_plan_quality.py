@@ -13,7 +13,8 @@ HalfCheetahVelocity-v0) and `rce` (RCE, the `cpu` preset of `prudent reproduce r
 PointGoal1-v0). Options: `paper` (the preset's plain CEM, every iteration: the reference),
 `warm-2` (2 iterations after a
 warm start), `icem` (coloured noise beta 2, 30% of the elites kept and shifted, the population
-shrinking by 1.25 per iteration), `converged` (stop once the elite variance is under 0.01).
+shrinking by 1.25 per iteration), `icem-white` (the same with white noise), `converged` (stop once
+the elite variance is under 0.01).
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--out runs/plan-quality] [--json docs/results/raw/plan-quality.json]
@@ -46,6 +47,11 @@ OPTIONS: dict[str, list[str]] = {
     "warm-2": ["agent.planner.warm_iterations=2"],
     "icem": [
         "agent.planner.noise_beta=2.0",
+        "agent.planner.keep_elites=0.3",
+        "agent.planner.population_decay=1.25",
+        "agent.planner.shift_elites=true",
+    ],
+    "icem-white": [  # iCEM's elite keeping and shrinking population with white noise: isolates the noise
         "agent.planner.keep_elites=0.3",
         "agent.planner.population_decay=1.25",
         "agent.planner.shift_elites=true",
