@@ -1,5 +1,6 @@
 """Whether fusing the element-wise work of the ensemble's layers pays on this processor: milliseconds
-per forward pass (inference, no autograd) of the planning ensembles, measured in one run, of
+per forward pass (inference, no autograd) of the planning ensembles, measured in one run, the
+variants called in turn, of
 - `whole`: every row in one pass per layer (baddbmm, then the activation in place);
 - `blocked`: Prudent's inference path, the rows in cache-sized blocks (`INFERENCE_BLOCK_BYTES`);
 - `compiled`: `torch.compile` of the whole-tensor forward (bias, matmul and activation fused by
@@ -31,14 +32,18 @@ SHAPES = {"cap-paper": (5, 2000, 200, 23, 34), "rce-paper": (4, 500, 1024, 26, 4
           "rce-cpu": (4, 500, 200, 26, 48), "cap-cpu": (5, 100, 200, 23, 34)}  # fmt: skip
 
 
-def milliseconds(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
+def alternating_milliseconds(fns: dict, repeats: int) -> dict:
+    """Median milliseconds per call of each function, the functions called in turn each round (so
+    that drift on a shared machine touches them alike), after one warm-up call each."""
+    for fn in fns.values():
         fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+    times: dict = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    return {name: 1e3 * statistics.median(t) for name, t in times.items()}
 
 
 def measure(members: int, rows: int, width: int, inputs: int, outputs: int, repeats: int) -> dict:
@@ -63,11 +68,13 @@ def measure(members: int, rows: int, width: int, inputs: int, outputs: int, repe
         start = time.perf_counter()
         fused(x)
         compile_s = time.perf_counter() - start
-        return {
-            "whole_ms": milliseconds(lambda: net._layers(x, weights, inplace=True), repeats),
-            "blocked_ms": milliseconds(lambda: net(x, weights), repeats),
-            "compiled_ms": milliseconds(lambda: fused(x), repeats),
-            "matmul_only_ms": milliseconds(matmuls, repeats),
+        variants = {
+            "whole_ms": lambda: net._layers(x, weights, inplace=True),
+            "blocked_ms": lambda: net(x, weights),
+            "compiled_ms": lambda: fused(x),
+            "matmul_only_ms": matmuls,
+        }
+        return alternating_milliseconds(variants, repeats) | {
             "compile_s": compile_s,
             "block_rows": max(1, ensemble.INFERENCE_BLOCK_BYTES // (members * width * 4)),
         }
