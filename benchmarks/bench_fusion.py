@@ -17,7 +17,6 @@ preset's (5, 100, 200). The CPU model and its vector extensions are recorded.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ import torch
 import prudent.models.ensemble as ensemble
 from prudent.models.ensemble import EnsembleMLP
 from prudent.planning.precision import cpu_info
+from prudent.train.rundir import write_json
 
 SHAPES = {"cap-paper": (5, 2000, 200, 23, 34), "rce-paper": (4, 500, 1024, 26, 48),
           "rce-cpu": (4, 500, 200, 26, 48), "cap-cpu": (5, 100, 200, 23, 34)}  # fmt: skip
@@ -95,7 +95,7 @@ def main() -> None:
         print(f"{name} ({members}, {rows}, {width}): {figures}", flush=True)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(result, indent=2))
+        write_json(Path(args.out), result)
         print(f"written: {args.out}")
 
 

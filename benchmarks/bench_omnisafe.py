@@ -203,6 +203,7 @@ def main() -> None:
         p.error(f"unknown size(s) {unknown}; valid choices: {', '.join(SIZES)}")
 
     from prudent.planning.precision import cpu_info
+    from prudent.train.rundir import write_json
 
     workers = {"prudent": Worker(sys.executable, "prudent", args.threads),
                "omnisafe": Worker(args.omnisafe_python, "omnisafe", args.threads)}  # fmt: skip
@@ -232,7 +233,7 @@ def main() -> None:
             w.close()
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(result, indent=2))
+        write_json(Path(args.out), result)
         print(f"written: {args.out}")
 
 
