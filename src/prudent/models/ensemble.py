@@ -9,9 +9,9 @@ uses through `weights=`: hidden activations are bfloat16, the output is returned
 
 At inference (no autograd graph) the rows go through the layers in blocks whose widest activation
 is at most `INFERENCE_BLOCK_BYTES`, so that a block's activations stay in the processor's cache
-between layers instead of streaming through memory: measured 1.65x faster on (5, 2000, 200)
-activations and 1.19x on (4, 500, 1024) against whole tensors, float32, one thread
-(docs/results/planner-bench.md).
+between layers instead of streaming through memory: the CAP paper's planner (5 members x 2000
+rows x width 200) measured 1.32x faster with 1 and 2 threads, width 1024 unchanged (0.96-1.05x),
+float32 on AVX2 (docs/results/planner-bench.md).
 """
 
 from __future__ import annotations
