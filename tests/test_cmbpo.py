@@ -211,3 +211,7 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     assert going["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 1600
     config = (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "config.yaml").read_text()
     assert "cost_gamma: 0.97" in config and "num_envs: 4" in config  # the cpu preset's baseline settings
+    longer = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--episodes", "10", "--mf-episodes", "100",
+                                           "--mf-steps", "2000", *small])  # fmt: skip
+    assert longer["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 2000  # the step budget ends the run
+    assert longer["model_free_steps"] == 2000 and "max_env_steps=2000" not in longer["overrides"]["cmbpo"]

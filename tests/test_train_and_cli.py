@@ -61,6 +61,26 @@ def test_sweep_leaves_a_finished_run_untouched(tmp_path):
     assert json.loads((run / "summary.json").read_text())["episodes"] == 5
 
 
+def test_a_step_budget_ends_the_run_at_the_episode_that_reaches_it(tmp_path):
+    run = tmp_path / "run"  # tabular-cap's episodes are 50 steps: 120 steps end it after episode 3
+    train_job(("Gridworld8x8-v0", "tabular-cap", 0, 10, run, [*OVERRIDES, "max_env_steps=120"]))
+    summary = json.loads((run / "summary.json").read_text())
+    assert (summary["status"], summary["episodes"], summary["env_steps"]) == ("finished", 3, 150)
+    files = {name: (run / name).read_bytes() for name in ("summary.json", "config.yaml", "progress.csv")}
+    train_job(("Gridworld8x8-v0", "tabular-cap", 0, 10, run, [*OVERRIDES, "max_env_steps=120"]))  # spent: kept
+    assert all((run / name).read_bytes() == data for name, data in files.items())
+    spent = [*OVERRIDES, "episodes=10", "max_env_steps=150"]
+    cfg, agent = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=spent)
+    with pytest.raises(ConfigError, match="already holds 150 env steps"):
+        train(run, cfg, agent, resume=True, progress=False)
+    train_job(("Gridworld8x8-v0", "tabular-cap", 0, 10, run, [*OVERRIDES, "max_env_steps=200"]))  # a larger one resumes
+    assert json.loads((run / "summary.json").read_text())["episodes"] == 4
+    full, _ = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=4"])
+    train(tmp_path / "full", full, agent, progress=False)  # the same episodes as a run without a step budget
+    ours, theirs = read_progress(run / "progress.csv"), read_progress(tmp_path / "full/progress.csv")
+    assert ours["return"] == theirs["return"] and ours["env_steps"] == theirs["env_steps"]
+
+
 def test_sweep_keeps_an_interrupted_run_that_holds_the_episodes_asked_for(tmp_path):
     run = tmp_path / "run"
     train_job(("Gridworld8x8-v0", "tabular-cap", 0, 4, run, OVERRIDES))

@@ -14,8 +14,8 @@ OUT/runs/[TASK/]METHOD-sSEED (finished runs are kept, interrupted ones resumed: 
 - curves.png (curves-TASK.png per task when there are several).
 
 Every reproduction takes `--methods` (alias `--algos`), `--tasks` (alias `--env`), `--seeds`,
-`--episodes`, `--workers`, `--set` and `--out`, `--preset` / `--mf-episodes` where it has
-presets / model-free methods, the backend's options, and `--summary-only` (run nothing: the
+`--episodes`, `--workers`, `--set` and `--out`, `--preset` / `--mf-episodes` and `--mf-steps` where
+it has presets / model-free methods, the backend's options, and `--summary-only` (run nothing: the
 summary and table of the runs as they stand, e.g. while they are still running).
 """
 
@@ -50,8 +50,9 @@ from prudent.train.rundir import read_progress, write_atomic, write_json
 @dataclass(frozen=True)
 class Method:
     """A method of a reproduction: an algorithm id and its overrides over the algorithm's preset.
-    A model-free method runs for `--mf-episodes` and gets only its own entry of the reproduction's
-    preset (not the "all" entry, which sizes the model-based methods)."""
+    A model-free method runs for `--mf-episodes` (and at most `--mf-steps` env steps) and gets only
+    its own entry of the reproduction's preset (not the "all" entry, which sizes the model-based
+    methods)."""
 
     algo: str
     overrides: tuple[str, ...] = ()
@@ -170,6 +171,9 @@ class Reproduction:
         if self.mf_episodes is not None:
             parser.add_argument("--mf-episodes", type=positive_int, default=self.mf_episodes,
                                 help="episodes of each model-free run")  # fmt: skip
+            parser.add_argument("--mf-steps", type=int, default=0,
+                                help="also stop each model-free run at the end of the episode that reaches this many "
+                                     "env steps (0: episodes alone; for tasks whose episodes end early)")  # fmt: skip
         if self.options is not None:
             self.options(parser)
         parser.add_argument("--summary-only", action="store_true",
@@ -194,7 +198,10 @@ def _overrides(rep: Reproduction, args: argparse.Namespace, name: str) -> list[s
     method = rep.methods[name]
     preset = rep.presets.get(getattr(args, "preset", None), {})
     if method.model_free:
-        return sweep_overrides([f"checkpoint_every={rep.mf_checkpoint_every}", *preset.get(name, ()), *args.set])
+        steps = [f"max_env_steps={args.mf_steps}"] if getattr(args, "mf_steps", 0) else []
+        return sweep_overrides(
+            [f"checkpoint_every={rep.mf_checkpoint_every}", *steps, *preset.get(name, ()), *args.set]
+        )
     options = rep.option_overrides(args) if rep.option_overrides else []
     checkpoint = [f"checkpoint_every={rep.checkpoint_every}"] if rep.checkpoint_every is not None else []
     return sweep_overrides(
@@ -262,6 +269,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         "seeds": seeds,
         "episodes": args.episodes,
         **({"model_free_episodes": args.mf_episodes} if rep.mf_episodes is not None else {}),
+        **({"model_free_steps": args.mf_steps} if getattr(args, "mf_steps", 0) else {}),
         **({"preset": args.preset} if rep.presets else {}),
         **{key: getattr(args, key) for key in rep.option_keys},
         "overrides": overrides,

@@ -81,26 +81,39 @@ def overrides_note(user_overrides: Sequence[str], beyond: str) -> list[str]:
 
 def train_job(job: Job) -> Path:
     """Run (or resume) one job; returns its run directory. A run that already holds at least
-    `episodes` episodes is left as it is (its config, checkpoint and summary untouched)."""
-    from prudent.train.loop import resolve_config, train
+    `episodes` episodes, or finished on its step budget (`max_env_steps` in the overrides), is left
+    as it is (its config, checkpoint and summary untouched)."""
+    from prudent.train.loop import budget_spent, resolve_config, train
 
     env_id, algo, seed, episodes, run_dir, overrides = job
     if held_episodes(run_dir) >= episodes:
         return run_dir
     cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
+    if budget_spent(cfg, finished_env_steps(run_dir)):
+        return run_dir
     train(run_dir, cfg, agent, resume=holds_run(run_dir), progress=False)
     return run_dir
 
 
-def held_episodes(run_dir: Path) -> int:
-    """Episodes `run_dir` holds: a finished run's (its summary.json), else those of its checkpoint
-    (a run interrupted or crashed: a resume starts there); 0 if it holds none."""
+def _finished_summary(run_dir: Path) -> dict:
+    """A finished run's summary.json, else {}."""
     path = run_dir / "summary.json"
     try:
         summary = json.loads(path.read_text()) if path.is_file() else {}
     except ValueError:
         summary = {}
-    if summary.get("status") == "finished":
+    return summary if summary.get("status") == "finished" else {}
+
+
+def finished_env_steps(run_dir: Path) -> int:
+    """The real env steps of a finished run (its summary.json); 0 for any other."""
+    return int(_finished_summary(run_dir).get("env_steps", 0))
+
+
+def held_episodes(run_dir: Path) -> int:
+    """Episodes `run_dir` holds: a finished run's (its summary.json), else those of its checkpoint
+    (a run interrupted or crashed: a resume starts there); 0 if it holds none."""
+    if summary := _finished_summary(run_dir):
         return int(summary["episodes"])
     return checkpoint_episode(run_dir / CHECKPOINTS)
 

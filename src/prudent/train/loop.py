@@ -56,6 +56,9 @@ class TrainConfig:
     env: str = param("", "environment id (prudent list)")
     seed: int = param(0, "seed of the agent, the episodes and the global generators", ge=0, lt=2**63)
     episodes: int = param(100, "real episodes to run", ge=1)
+    max_env_steps: int = param(
+        0, "also stop at the end of the episode that reaches this many real env steps (0: no step budget)", ge=0
+    )
     checkpoint_every: int = param(1, "episodes between checkpoints (and at the end)", ge=1)
     tensorboard: bool = param(True, "write TensorBoard events under tb/")
     env_kwargs: dict = param({}, "keyword arguments of envs.make")
@@ -239,6 +242,11 @@ def _finished(run_dir: Path) -> bool:
         return False
 
 
+def budget_spent(cfg: TrainConfig, env_steps: int) -> bool:
+    """Whether `env_steps` real steps use up the run's step budget (never, without one)."""
+    return 0 < cfg.max_env_steps <= env_steps
+
+
 def _resume_state(run_dir: Path, cfg: TrainConfig, agent: Any) -> tuple[LoopState, Path]:
     """Load the newest usable checkpoint of `run_dir` into `agent`, after checking that the run is
     of the same algorithm and env and has episodes left to run. Returns the loop state and the
@@ -254,6 +262,11 @@ def _resume_state(run_dir: Path, cfg: TrainConfig, agent: Any) -> tuple[LoopStat
     if state.episode > cfg.episodes or (state.episode == cfg.episodes and _finished(run_dir)):
         raise ConfigError(
             f"{run_dir} already holds {state.episode} episodes; pass --episodes N with N > {state.episode} to continue"
+        )
+    if budget_spent(cfg, state.env_steps) and _finished(run_dir):
+        raise ConfigError(
+            f"{run_dir} already holds {state.env_steps} env steps, max_env_steps is {cfg.max_env_steps}; "
+            f"pass --set max_env_steps=N with N > {state.env_steps} (or 0) to continue"
         )
     try:
         agent.load_state_dict(ckpt["agent"])
@@ -345,7 +358,7 @@ def train(
             with progress_bar(f"{cfg.algo} on {cfg.env}", cfg.episodes, state.episode, progress) as advance:
                 episodes = _episodes(env, agent, cfg, state.episode, discount)
                 start = time.perf_counter()
-                while state.episode < cfg.episodes:
+                while state.episode < cfg.episodes and not budget_spent(cfg, state.env_steps):
                     ret, cost, length = next(episodes)
                     metrics = agent.update(EpisodeStats(ret, cost, length, state.env_steps + length))
                     violation = cost > limit
@@ -370,7 +383,8 @@ def train(
                             **metrics,
                         },
                     )
-                    if state.episode % cfg.checkpoint_every == 0 or state.episode == cfg.episodes:
+                    last = state.episode == cfg.episodes or budget_spent(cfg, state.env_steps)
+                    if state.episode % cfg.checkpoint_every == 0 or last:
                         checkpoint()
                     advance(1, f"return {ret:.3g}  cost {cost:.3g}  violations {state.cum_violations}")
                 episodes.close()
