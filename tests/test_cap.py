@@ -67,6 +67,20 @@ def test_run_is_deterministic_given_the_generator(world):
     assert not np.array_equal(a.estimated_cost, c.estimated_cost)
 
 
+@pytest.mark.parametrize("feedback", ["episodes", "exact"])
+def test_the_pi_rule_steps_on_the_cost_feedback_it_is_given(world, feedback):
+    """kappa_{k+1} = max(0, kappa_k + alpha (J_c - C)), J_c the episodes' estimate or the exact cost."""
+    cfg = TabularCAPConfig(iterations=6, kappa_lr=2.0, cost_feedback=feedback)
+    h = run_tabular_cap(world.cmdp, world.cost_threshold, cfg, np.random.default_rng(3))
+    seen = h.cost if feedback == "exact" else h.estimated_cost
+    expected = np.maximum(0.0, h.kappa[:-1] + 2.0 * (seen[:-1] - world.cost_threshold))
+    np.testing.assert_allclose(h.kappa[1:], expected, rtol=0, atol=1e-12)
+    assert not np.allclose(h.cost, h.estimated_cost)  # the two feedbacks differ on this world
+    other = run_tabular_cap(world.cmdp, world.cost_threshold, dataclasses.replace(cfg, cost_feedback="episodes"
+                            if feedback == "exact" else "exact"), np.random.default_rng(3))  # fmt: skip
+    assert not np.allclose(other.kappa[1:], h.kappa[1:])
+
+
 def test_theorem_penalty_is_too_conservative_and_takes_the_fallback(world):
     cfg = TabularCAPConfig(iterations=2, penalty="theorem")
     h = run_tabular_cap(world.cmdp, world.cost_threshold, cfg, np.random.default_rng(0))

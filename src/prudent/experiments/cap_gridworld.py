@@ -217,11 +217,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--kappa-lr", type=float, default=CAP.kappa_lr, help="CAP's kappa learning rate alpha")
     parser.add_argument("--search-scale", type=float, default=CAP.search_scale, help="CAP's initial-kappa scale")
     parser.add_argument("--kappa-rule", default=CAP.kappa_rule, choices=["pi", "adam"], help="how CAP's kappa adapts")
+    parser.add_argument("--cost-feedback", default=CAP.cost_feedback, choices=["episodes", "exact"],
+                        help="the J_c CAP's kappa rule sees: the episodes' cost or the policy's exact one")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("runs/cap-gridworld"), help="output directory")
 
 
 def _run_from_args(args: argparse.Namespace) -> dict:
-    cap = dataclasses.replace(CAP, kappa_lr=args.kappa_lr, search_scale=args.search_scale, kappa_rule=args.kappa_rule)
+    cap = dataclasses.replace(
+        CAP,
+        kappa_lr=args.kappa_lr,
+        search_scale=args.search_scale,
+        kappa_rule=args.kappa_rule,
+        cost_feedback=args.cost_feedback,
+    )
     return run(args.out, args.simulations, args.iterations, args.samples, args.seed, args.workers, args.progress, cap)
 
 

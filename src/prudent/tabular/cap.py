@@ -6,8 +6,11 @@ One run on one CMDP:
 2. Choose the initial kappa by exponential search (below); fixed-kappa runs use their kappa.
 3. For each of `iterations` iterations: fit the count model on all data; solve the conservative LP
    (Eq. 5) with u = kappa / sqrt(n(s,a)); collect `samples` transitions with its policy, as episodes
-   of `episode_length` steps from mu0; estimate J_c of that policy from those episodes (normalised
-   discounted cost, `prudent.tabular.mdp.discounted_mean`); update kappa <- max(0, kappa + alpha (J_c - C)).
+   of `episode_length` steps from mu0; take J_c of that policy (`cost_feedback`: its exact cost under
+   the real dynamics, as the paper's tabular case, which approximates J_c by an episode only "in
+   high-dimensional environments, as the full expected cost cannot be computed exactly"; or the
+   normalised discounted cost of those episodes, `prudent.tabular.mdp.discounted_mean`); update
+   kappa <- max(0, kappa + alpha (J_c - C)).
 
 Exponential search for the initial kappa (the paper defers it to an appendix that is not public;
 this is Prudent's definition): on the model of the initial random data, find the largest kappa on
@@ -58,6 +61,9 @@ class TabularCAPConfig:
     kappa: float = param(0.0, "kappa of a fixed-kappa run, or the initial kappa when kappa_search is off", ge=0)
     kappa_search: bool = param(True, "choose the initial kappa by exponential search (adaptive runs)")
     kappa_lr: float = param(0.3, "alpha, the learning rate of kappa <- max(0, kappa + alpha (J_c - C))", ge=0)
+    cost_feedback: Literal["episodes", "exact"] = param(
+        "episodes", "J_c the kappa rule sees: the collected episodes' cost, or the policy's exact cost"
+    )
     search_start: float = param(1.0, "first kappa the exponential search tries", gt=0)
     search_steps: int = param(20, "most doublings or halvings the exponential search makes", ge=1)
     search_scale: float = param(1.0, "initial kappa = this times the largest feasible kappa found", gt=0)
@@ -122,7 +128,8 @@ class CAPHistory:
     """Per-iteration record of one run, arrays of shape (K,).
 
     `ret` and `cost` are the TRUE normalised return and cost of each iteration's policy (exact
-    evaluation under the real dynamics); `estimated_cost` is the Monte-Carlo J_c the PI rule saw;
+    evaluation under the real dynamics); `estimated_cost` is the Monte-Carlo J_c of its episodes
+    (what the kappa rule sees under `cost_feedback: episodes`; under `exact` it sees `cost`);
     `kappa` is the value each policy was solved with.
     """
 
@@ -158,7 +165,7 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
         batch = sample_episodes(true, solution.policy, cfg.samples // cfg.episode_length, cfg.episode_length, rng)
         model.add(batch)
         rec["estimated_cost"][k] = discounted_mean(batch.costs, true.gamma)
-        controller.update(rec["estimated_cost"][k])
+        controller.update(truth.cost if cfg.cost_feedback == "exact" else rec["estimated_cost"][k])
     return CAPHistory(violation=rec["cost"] > threshold + VIOLATION_TOL, **rec)
 
 
