@@ -221,3 +221,5 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
     (tmp_path / "empty").mkdir()
     (tmp_path / "empty" / "config.yaml").write_text((tmp_path / "run" / "config.yaml").read_text())
     assert main(["eval", str(tmp_path / "empty")]) == 2 and "no checkpoint" in capsys.readouterr().err
+    quality = ["eval", str(tmp_path / "run"), "--episodes", "1", "--model-quality", str(tmp_path / "q.png")]
+    assert main(quality) == 2 and "works for cap-visual" in capsys.readouterr().err  # no next-step prediction

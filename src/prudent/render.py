@@ -58,7 +58,10 @@ def evaluate(
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
     agent.load_state_dict(checkpoint["agent"])
     if model_quality is not None and not hasattr(agent, "predict_step"):
-        raise ConfigError(f"{cfg.algo} does not predict its next step; model quality needs a model-based agent")
+        raise ConfigError(
+            f"{cfg.algo} does not predict its next step; --model-quality works for cap-visual "
+            "(for a CMBPO run: benchmarks/cmbpo_model_error.py)"
+        )
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
     rows, frames, steps = [], [], []
     for k in range(episodes):
