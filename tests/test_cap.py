@@ -76,6 +76,11 @@ def test_the_pi_rule_steps_on_the_cost_feedback_it_is_given(world, feedback):
     expected = np.maximum(0.0, h.kappa[:-1] + 2.0 * (seen[:-1] - world.cost_threshold))
     np.testing.assert_allclose(h.kappa[1:], expected, rtol=0, atol=1e-12)
     assert not np.allclose(h.cost, h.estimated_cost)  # the two feedbacks differ on this world
+    margin = dataclasses.replace(cfg, setpoint_margin=0.02)  # the rule steers to C - 0.02 instead
+    h2 = run_tabular_cap(world.cmdp, world.cost_threshold, margin, np.random.default_rng(3))
+    seen2 = h2.cost if feedback == "exact" else h2.estimated_cost
+    expected2 = np.maximum(0.0, h2.kappa[:-1] + 2.0 * (seen2[:-1] - (world.cost_threshold - 0.02)))
+    np.testing.assert_allclose(h2.kappa[1:], expected2, rtol=0, atol=1e-12)
     other = run_tabular_cap(world.cmdp, world.cost_threshold, dataclasses.replace(cfg, cost_feedback="episodes"
                             if feedback == "exact" else "exact"), np.random.default_rng(3))  # fmt: skip
     assert not np.allclose(other.kappa[1:], h.kappa[1:])

@@ -219,6 +219,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--kappa-rule", default=CAP.kappa_rule, choices=["pi", "adam"], help="how CAP's kappa adapts")
     parser.add_argument("--cost-feedback", default=CAP.cost_feedback, choices=["episodes", "exact"],
                         help="the J_c CAP's kappa rule sees: the episodes' cost or the policy's exact one")  # fmt: skip
+    parser.add_argument("--setpoint-margin", type=float, default=CAP.setpoint_margin,
+                        help="CAP's kappa rule steers J_c to C minus this (default 0, Eq. 6)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("runs/cap-gridworld"), help="output directory")
 
 
@@ -229,6 +231,7 @@ def _run_from_args(args: argparse.Namespace) -> dict:
         search_scale=args.search_scale,
         kappa_rule=args.kappa_rule,
         cost_feedback=args.cost_feedback,
+        setpoint_margin=args.setpoint_margin,
     )
     return run(args.out, args.simulations, args.iterations, args.samples, args.seed, args.workers, args.progress, cap)
 

@@ -10,7 +10,7 @@ One run on one CMDP:
    the real dynamics, as the paper's tabular case, which approximates J_c by an episode only "in
    high-dimensional environments, as the full expected cost cannot be computed exactly"; or the
    normalised discounted cost of those episodes, `prudent.tabular.mdp.discounted_mean`); update
-   kappa <- max(0, kappa + alpha (J_c - C)).
+   kappa <- max(0, kappa + alpha (J_c - C')), C' = C - `setpoint_margin` (Eq. 6: C' = C).
 
 Exponential search for the initial kappa (the paper defers it to an appendix that is not public;
 this is Prudent's definition): on the model of the initial random data, find the largest kappa on
@@ -64,6 +64,7 @@ class TabularCAPConfig:
     cost_feedback: Literal["episodes", "exact"] = param(
         "episodes", "J_c the kappa rule sees: the collected episodes' cost, or the policy's exact cost"
     )
+    setpoint_margin: float = param(0.0, "the kappa rule steers J_c to C minus this (0: Eq. 6's C)", ge=0)
     search_start: float = param(1.0, "first kappa the exponential search tries", gt=0)
     search_steps: int = param(20, "most doublings or halvings the exponential search makes", ge=1)
     search_scale: float = param(1.0, "initial kappa = this times the largest feasible kappa found", gt=0)
@@ -153,7 +154,8 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
     kappa = cfg.kappa
     if cfg.adaptive and cfg.kappa_search and cfg.penalty == "count":
         kappa = search_initial_kappa(model, known, cfg, threshold)
-    controller = KappaController(kappa, cfg.kappa_lr, threshold, adaptive=cfg.adaptive, rule=cfg.kappa_rule)
+    setpoint = threshold - cfg.setpoint_margin
+    controller = KappaController(kappa, cfg.kappa_lr, setpoint, adaptive=cfg.adaptive, rule=cfg.kappa_rule)
     K = cfg.iterations
     rec = {k: np.zeros(K) for k in ("ret", "cost", "kappa", "estimated_cost", "lp_seconds")}
     rec["lp_feasible"] = np.zeros(K, dtype=bool)
