@@ -6,6 +6,7 @@ suite stays fast.
 """
 
 import dataclasses
+import json
 
 import pytest
 import torch
@@ -128,8 +129,12 @@ def test_random_set_strings_give_a_run_or_one_error_line(algo, data, tmp_path_fa
         rc = exit_.code
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    if rc == 0:
-        assert (out / "progress.csv").read_text().count("\n") == 3, sets  # the header and 2 episodes
+    if rc == 0:  # the header and 2 episodes, or fewer where a step budget ended the run
+        rows = (out / "progress.csv").read_text().count("\n") - 1
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["status"] == "finished" and rows == summary["episodes"], sets
+        budget = summary["env_steps"] >= int(yaml.safe_load((out / "config.yaml").read_text())["max_env_steps"] or 1e18)
+        assert rows == 2 or (rows < 2 and budget), sets
     else:
         lines = [line for line in err.splitlines() if line.strip()]
         assert rc in (1, 2) and lines[0].startswith("error: "), (sets, err)
