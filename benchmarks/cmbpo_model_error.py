@@ -16,7 +16,6 @@ CMBPO's branched rollouts make them (each step from a random elite's mean):
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -25,10 +24,9 @@ import torch
 from prudent import envs
 from prudent.agents import algo_spec
 from prudent.models.branched import ensemble_step
+from prudent.render import EVAL_SEED
 from prudent.train.loop import load_run_config
-from prudent.train.rundir import CHECKPOINTS, load_checkpoint
-
-EVAL_SEED = 12345
+from prudent.train.rundir import CHECKPOINTS, load_checkpoint, write_json
 
 
 def model_error(run_dir: Path, horizon: int, every: int) -> dict:
@@ -98,7 +96,7 @@ def main() -> None:
               f"(step 1 {by_step[0]:.2f}, step {len(by_step)} {by_step[-1]:.2f})")  # fmt: skip
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(results, indent=1))
+        write_json(args.out, results)
 
 
 if __name__ == "__main__":
