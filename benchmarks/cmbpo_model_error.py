@@ -55,7 +55,7 @@ def model_error(run_dir: Path, horizon: int, every: int) -> dict:
             open_loop += r
         s, closed_loop, per_step = O[starts], torch.zeros(len(starts)), []
         for _ in range(horizon):
-            a = agent._sample(s)[0].clamp(low, high)
+            a = agent.sample_actions(s)[0].clamp(low, high)
             s, r, _ = step(s, a)
             closed_loop += r
             per_step.append(float(r.mean()))

@@ -215,3 +215,33 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
                                            "--mf-steps", "2000", *small])  # fmt: skip
     assert longer["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 2000  # the step budget ends the run
     assert longer["model_free_steps"] == 2000 and "max_env_steps=2000" not in longer["overrides"]["cmbpo"]
+
+
+def test_predict_step_is_the_elites_mean_reward_and_the_known_cost_there():
+    from prudent.errors import ConfigError
+
+    agent = _agent()
+    env = envs.make("HalfCheetahSafe-v0", episode_steps=200)
+    obs, _ = env.reset(seed=0)
+    action = np.full(6, 0.3, dtype=np.float32)
+    agent.act(obs)
+    with pytest.raises(ConfigError, match="not fitted"):
+        agent.predict_step(action)
+    rng = np.random.default_rng(0)
+    data = {k: [] for k in ("obs", "act", "next_obs", "reward")}
+    for _ in range(300):
+        act = rng.uniform(-1, 1, 6).astype(np.float32)
+        nxt, r, _, _, _ = env.step(act)
+        for key, value in zip(data, (obs, act, nxt, r), strict=True):
+            data[key].append(np.asarray(value, np.float32))
+        obs = nxt
+    agent.dynamics.fit(*(torch.as_tensor(np.stack(v)) for v in data.values()), max_epochs=3)
+    agent.act(obs)
+    reward, cost = agent.predict_step(action)
+    elites = agent.dynamics.elite_idx
+    o = torch.as_tensor(obs).expand(agent.cfg.dynamics.members, 1, -1)
+    with torch.no_grad():
+        mean, _ = agent.dynamics.predict(o, torch.as_tensor(action).expand(len(o), 1, -1))
+    nxt = (o + mean[..., :20])[elites].mean(0)
+    assert reward == pytest.approx(float(mean[elites, 0, 20].mean()), rel=1e-5)
+    assert cost == float(env.unwrapped.cost_fn(o[0], None, nxt)[0])

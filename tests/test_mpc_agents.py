@@ -9,6 +9,7 @@ from prudent.agents import MPC_ALGORITHMS
 from prudent.agents.base import EpisodeStats
 from prudent.agents.mpc import MPCAgent
 from prudent.config import load_yaml
+from prudent.errors import ConfigError
 from prudent.train.loop import CONFIG_DIR, resolve_config, train
 from prudent.train.rundir import read_progress
 
@@ -50,9 +51,9 @@ def test_presets_differ_where_the_papers_do():
     assert mpc_cem.planner.rollout.propagation == "mean" and mpc_cem.planner.cost_penalty == 500.0
 
 
-def agent_with_random_data(algo, steps, seed=0):
+def agent_with_random_data(algo, steps, seed=0, overrides=()):
     """A tiny MPC agent that has observed `steps` random transitions; returns (env, agent, last obs)."""
-    _, acfg = resolve_config(algo, "ToyPointHazard-v0", overrides=TINY[2:])
+    _, acfg = resolve_config(algo, "ToyPointHazard-v0", overrides=[*TINY[2:], *overrides])
     env = envs.make("ToyPointHazard-v0")
     agent = MPCAgent(env, acfg, seed=seed)
     rng = np.random.default_rng(0)
@@ -86,6 +87,31 @@ def test_plan_metrics_count_the_planners_work_and_then_forget_it():
     assert metrics["plan/candidates"] == p.samples * p.iterations == 48
     assert metrics["time/plan_s"] > 0 and np.isfinite(metrics["plan/elite_return"])
     assert agent.plan_metrics() == {}
+
+
+@pytest.mark.parametrize("learned", [False, True])
+def test_predict_step_is_the_reward_and_cost_at_the_members_mean_next_state(learned):
+    overrides = ["agent.reward_model=learned", "agent.dynamics.learn_reward=true"] if learned else []
+    env, agent, obs = agent_with_random_data("pets", 60, overrides=overrides)
+    agent.fit()
+    agent.episodes = agent.cfg.random_episodes
+    agent.act(obs)  # the state it predicts from
+    action = np.array([0.7, -0.4], dtype=np.float32)
+    reward, cost = agent.predict_step(action)
+    weights = agent.dynamics.planning_weights()
+    E, O = weights[0][0].shape[0], agent.obs_dim
+    o = torch.as_tensor(obs, dtype=torch.float32).expand(E, 1, O)
+    a = torch.as_tensor(action).expand(E, 1, 2)
+    mean, _ = agent.dynamics.predict(o, a, weights)
+    nxt = (o + mean[..., :O]).mean(0)  # one mean state, not a mean of the members' rewards
+    base = env.unwrapped
+    expected = mean[..., O].mean() if learned else base.reward_fn(o[0], a[0], nxt)[0]
+    assert reward == pytest.approx(float(expected), rel=1e-5)
+    assert cost == pytest.approx(float(base.cost_fn(o[0], a[0], nxt)[0]), abs=1e-6)
+    assert agent.predict_step(action) == (reward, cost)  # no noise sampled
+    fresh = MPCAgent(env, agent.cfg, seed=0)
+    with pytest.raises(ConfigError, match="not fitted"):
+        fresh.predict_step(action)
 
 
 def test_mpc_checkpoint_round_trip(tmp_path):

@@ -93,7 +93,7 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
         {"--seeds 3": "--seeds 1"},
         ["--episodes", "2", "--workers", "1", "--methods", "cap", *TINY_VISUAL],
     ),
-    "prudent eval runs/cap-carracing/runs/cap-s0 --episodes 1 --model-quality quality.png": ({}, []),
+    "prudent eval runs/rce0 --episodes 1 --model-quality quality.png": ({}, []),
     "prudent reproduce model-free --env ToyPointHazard-v0 --seeds 3 --out runs/mf-toy": (
         {"--seeds 3": "--seeds 1"},
         ["--episodes", "2", "--workers", "1", "--set", "env_kwargs={max_episode_steps: 20}"],
@@ -126,6 +126,7 @@ def test_every_readme_command_runs_as_written(tmp_path, monkeypatch, capsys):
         rc = main(argv)
         assert rc == 0, (command, capsys.readouterr().err[-2000:])
     assert (tmp_path / "curves.png").stat().st_size > 1000 and (tmp_path / "runs/rce0/render.gif").is_file()
+    assert (tmp_path / "quality.png").stat().st_size > 1000  # the RCE agent's one-step predictions
 
 
 def test_the_readme_error_example_is_what_the_cli_prints(capsys):

@@ -222,4 +222,9 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
     (tmp_path / "empty" / "config.yaml").write_text((tmp_path / "run" / "config.yaml").read_text())
     assert main(["eval", str(tmp_path / "empty")]) == 2 and "no checkpoint" in capsys.readouterr().err
     quality = ["eval", str(tmp_path / "run"), "--episodes", "1", "--model-quality", str(tmp_path / "q.png")]
-    assert main(quality) == 2 and "works for cap-visual" in capsys.readouterr().err  # no next-step prediction
+    if algo == "cap":  # a model-based agent: its one-step predictions beside the real steps
+        assert main(quality) == 0
+        stats = json.loads((tmp_path / "run" / "eval.json").read_text())["model_quality"]
+        assert stats["steps"] == 100 and (tmp_path / "q.png").stat().st_size > 1000
+    else:  # no model to predict with
+        assert main(quality) == 2 and "model-based agents" in capsys.readouterr().err

@@ -7,8 +7,9 @@ evaluation is reproducible and, with the default seed, never repeats a training 
 `evaluate` writes RUN_DIR/eval.json (return, cost, violation and length per episode, and their
 means) and, with `render`, an animated GIF of one frame per decision (`render_mode="rgb_array"`).
 With `model_quality`, an agent that predicts its next step (`predict_step(action) -> (reward,
-cost)`, the latent model of `cap-visual`) has each prediction recorded beside the real reward
-and cost: a figure of both along the episodes and their errors in eval.json.
+cost)`: the MPC agents' and CMBPO's ensembles at their members' mean next state, the latent model
+of `cap-visual`) has each prediction recorded beside the real reward and cost: a figure of both
+along the episodes and their errors in eval.json.
 Rendering happens only here, never during training; on a Linux machine without a display,
 `prudent.envs.goal` defaults MUJOCO_GL to egl (offscreen) before MuJoCo is imported.
 """
@@ -59,8 +60,8 @@ def evaluate(
     agent.load_state_dict(checkpoint["agent"])
     if model_quality is not None and not hasattr(agent, "predict_step"):
         raise ConfigError(
-            f"{cfg.algo} does not predict its next step; --model-quality works for cap-visual "
-            "(for a CMBPO run: benchmarks/cmbpo_model_error.py)"
+            f"{cfg.algo} has no model to predict its next step; --model-quality works for the "
+            "model-based agents (the MPC agents, cmbpo, cap-visual)"
         )
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
     rows, frames, steps = [], [], []

@@ -46,7 +46,9 @@ from prudent.config import param
 from prudent.device import set_threads
 from prudent.errors import ConfigError
 from prudent.models.branched import Rollouts, branched_rollouts, ensemble_step
+from prudent.models.cost import KnownCost
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
+from prudent.planning.rollout import RolloutFunctions, predict_step
 
 CMBPO_MODEL = DynamicsConfig(
     members=7,
@@ -192,21 +194,35 @@ class CMBPOAgent:
         self.limits: dict[str, float] = {}  # kl0, kl_limit (d_H), kl_model_limit (d_m), after the first fit
         self.new_real = 0
         self._metrics: dict[str, float] = {}
+        self._last_obs: np.ndarray | None = None
 
     # ----- acting -----------------------------------------------------------------------------
-    def _sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.distributions.Normal]:
-        """Raw Gaussian actions (N, A), their log-probs (N,) and the policy at raw observations (N, O)."""
+    def sample_actions(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.distributions.Normal]:
+        """Raw (unclipped) Gaussian actions (N, A) of the current policy at raw observations (N, O),
+        their log-probs (N,) and the policy's distribution there; draws from the agent's generator."""
         dist = self.policy.distribution(self.obs_norm.normalize(obs))
         raw = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=self.generator)
         return raw, log_prob(dist, raw), dist
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
-        raw, _, dist = self._sample(torch.as_tensor(obs, dtype=torch.float32)[None])
+        self._last_obs = obs
+        raw, _, dist = self.sample_actions(torch.as_tensor(obs, dtype=torch.float32)[None])
         if deterministic:
             return np.clip(dist.mean[0].numpy(), self.low, self.high)
         self._last = (raw[0].numpy(), dist.mean[0].numpy(), dist.stddev[0].numpy())
         return np.clip(raw[0].numpy(), self.low, self.high)
+
+    @torch.no_grad()
+    def predict_step(self, action: np.ndarray) -> tuple[float, float]:
+        """The model's reward and the known cost for taking `action` in the state the agent last
+        acted in (the elites' mean next state; `prudent eval --model-quality`)."""
+        if not bool(self.dynamics.fitted):
+            raise ConfigError("the agent's model is not fitted yet (still exploring): nothing to predict with")
+        obs = torch.as_tensor(self._last_obs, dtype=torch.float32)
+        act = torch.as_tensor(action, dtype=torch.float32)
+        fns = RolloutFunctions(None, KnownCost(self.cost_fn))
+        return predict_step(self.dynamics, self.dynamics.planning_weights(), obs, act, fns)
 
     def observe(self, obs, action, reward: float, cost: float, next_obs, terminated: bool, info=None) -> None:
         raw, mean, std = self._last
@@ -307,7 +323,7 @@ class CMBPOAgent:
         model_step = ensemble_step(self.dynamics, self.generator)
         return branched_rollouts(
             lambda o, a: model_step(o, a.clamp(low, high)),
-            lambda o: self._sample(o)[:2],
+            lambda o: self.sample_actions(o)[:2],
             starts,
             self.cfg.max_horizon,
             self.cost_fn,

@@ -43,7 +43,7 @@ from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.planning import elites
 from prudent.planning.cem import ICEM, ShiftedPlan, cem, random_shooting
 from prudent.planning.precision import resolve_dtype
-from prudent.planning.rollout import RolloutConfig, RolloutFunctions, rollout_scores
+from prudent.planning.rollout import RolloutConfig, RolloutFunctions, predict_step, rollout_scores
 from prudent.safety.controllers import KappaController
 
 
@@ -172,6 +172,7 @@ class MPCAgent:
         self._plan_seconds: list[float] = []
         self._plan_stats: list[tuple[float, float, float, int, float]] = []
         self._u: dict[str, float] = {}
+        self._last_obs: np.ndarray | None = None
 
     def _rule(self):
         p = self.cfg.planner
@@ -187,6 +188,7 @@ class MPCAgent:
 
     # ----- acting -----------------------------------------------------------------------------
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
+        self._last_obs = obs
         if self.episodes < self.cfg.random_episodes or not bool(self.dynamics.fitted):
             return self.rng.uniform(self.low_np, self.high_np).astype(np.float32)
         start = time.perf_counter()
@@ -195,6 +197,18 @@ class MPCAgent:
         u = self._u.get("u", np.nan)
         self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction, result.evaluated, u))
         return result.plan[0].cpu().numpy().astype(np.float32)
+
+    @torch.no_grad()
+    def predict_step(self, action: np.ndarray) -> tuple[float, float]:
+        """The model's reward and cost for taking `action` in the state the agent last acted in
+        (the planning members' mean next state; `prudent eval --model-quality`)."""
+        if not bool(self.dynamics.fitted):
+            raise ConfigError("the agent's dynamics model is not fitted yet: nothing to predict with")
+        if self._weights is None:
+            self._weights = self.dynamics.planning_weights(self.dtype)
+        obs = torch.as_tensor(self._last_obs, dtype=torch.float32, device=self.device)
+        act = torch.as_tensor(action, dtype=torch.float32, device=self.device)
+        return predict_step(self.dynamics, self._weights, obs, act, self.fns)
 
     @torch.no_grad()
     def plan(self, obs: torch.Tensor):

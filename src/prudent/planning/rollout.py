@@ -110,3 +110,16 @@ def rollout_scores(
     if stats is not None:
         stats["u"] = float(u_sum) / H
     return ret.mean(0), costs
+
+
+MEAN_STEP = RolloutConfig(propagation="mean", particles=1, noise=False)
+
+
+def predict_step(
+    dynamics: EnsembleDynamics, weights: list, obs: torch.Tensor, act: torch.Tensor, fns: RolloutFunctions
+) -> tuple[float, float]:
+    """The model's reward and cost for taking act (A,) in obs (O,): at the planning members' mean
+    next state, no sampled noise (the known functions there, or the mean of the learned heads)."""
+    generator = torch.Generator(device=obs.device)  # unused: MEAN_STEP samples nothing
+    ret, cost = rollout_scores(dynamics, weights, obs, act.reshape(1, 1, -1), fns, MEAN_STEP, generator)
+    return float(ret[0]), float(cost[0])
