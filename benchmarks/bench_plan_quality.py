@@ -10,14 +10,19 @@ planner. The CPU model and its vector extensions are recorded beside the figures
 
 Tasks: `cap` (CAP, the `cpu` preset of `prudent reproduce cap-halfcheetah`, on
 HalfCheetahVelocity-v0) and `rce` (RCE, the `cpu` preset of `prudent reproduce rce-goal`, on
-PointGoal1-v0). Options: `paper` (the preset's plain CEM, every iteration: the reference),
-`warm-2` (2 iterations after a
-warm start), `icem` (coloured noise beta 2, 30% of the elites kept and shifted, the population
-shrinking by 1.25 per iteration), `icem-white` (the same with white noise), `converged` (stop once
-the elite variance is under 0.01).
+PointGoal1-v0). The reference planner is the preset's (`--planner preset`) or planner-bench's
+size A (`--planner A`: 512 samples x 4 particles a member, horizon 7, 5 iterations, the size timed
+against OmniSafe; the `cap` task's network is that size's). Options modify it: `paper` (the
+reference itself, plain CEM, every iteration), `warm-2` (2 iterations after a warm start), `icem`
+(coloured noise beta 2, 30% of the elites kept and shifted, the population shrinking by 1.25 per
+iteration), `icem-white` (the same with white noise), `converged` (stop once the elite variance is
+under 0.01), `mean-1` (one particle a member, its mean: no sampled noise), `fast` (mean-1 and
+warm-2). `--steps N` cuts every evaluation episode after N decisions (the same cut for every
+option; the planner still plans for the whole episode's cost).
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
-        [--out runs/plan-quality] [--json docs/results/raw/plan-quality.json]
+        [--planner preset|A] [--steps N] [--eval-seed S] [--out runs/plan-quality]
+        [--json docs/results/raw/plan-quality.json]
 """
 
 from __future__ import annotations
@@ -57,8 +62,25 @@ OPTIONS: dict[str, list[str]] = {
         "agent.planner.shift_elites=true",
     ],
     "converged": ["agent.planner.epsilon=0.01"],
+    "mean-1": ["agent.planner.rollout.particles=1", "agent.planner.rollout.noise=false"],  # each member's mean
+    "fast": [  # mean-1 and warm-2 together
+        "agent.planner.rollout.particles=1",
+        "agent.planner.rollout.noise=false",
+        "agent.planner.warm_iterations=2",
+    ],
 }
-EVAL_SEED = 777  # episode resets: derive_seed(EVAL_SEED, seed), never a training reset
+PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifies
+    "preset": [],  # the task's preset, as it trained the model
+    "A": [  # planner-bench size A, the side-by-side with OmniSafe (CAP's 5 x (4 x 200) network)
+        "agent.planner.samples=512",
+        "agent.planner.elites=51",
+        "agent.planner.iterations=5",
+        "agent.planner.horizon=7",
+        "agent.planner.rollout.particles=4",
+        "agent.planner.rollout.noise=true",
+    ],
+}
+EVAL_SEED = 777  # episode resets: derive_seed(EVAL_SEED, seed), never a training reset (--eval-seed: others)
 
 
 def trained_model(task: str, out: Path, episodes: int, threads: int) -> Path:
@@ -82,8 +104,9 @@ def model_flops_per_row(agent) -> float:
     return 2.0 * sum(layer.weight.shape[1] * layer.weight.shape[2] for layer in agent.dynamics.net.layers)
 
 
-def episode(agent, env, seed: int) -> dict:
-    """One real episode planned by the frozen `agent` (no observe, no refit)."""
+def episode(agent, env, seed: int, max_steps: int = 0) -> dict:
+    """One real episode planned by the frozen `agent` (no observe, no refit), cut after
+    `max_steps` decisions if that is > 0 (the planner still plans for the whole episode)."""
     obs, _ = env.reset(seed=seed)
     agent.reset_episode()
     agent.plan_metrics()  # forget any earlier decisions
@@ -92,7 +115,7 @@ def episode(agent, env, seed: int) -> dict:
     while not done:
         obs, reward, terminated, truncated, info = env.step(agent.act(obs))
         ret, cost, t = ret + float(reward), cost + discount**t * float(info["cost"]), t + 1
-        done = terminated or truncated
+        done = terminated or truncated or t == max_steps
     plans = agent.plan_metrics()
     return {
         "return": ret,
@@ -103,14 +126,24 @@ def episode(agent, env, seed: int) -> dict:
     }
 
 
-def measure(task: str, run_dir: Path, option: str, seeds: int, threads: int) -> dict:
+def measure(
+    task: str,
+    run_dir: Path,
+    option: str,
+    seeds: int,
+    threads: int,
+    planner: list[str],
+    max_steps: int = 0,
+    eval_seed: int = EVAL_SEED,
+) -> dict:
     algo, env_id, overrides = TASKS[task]
-    cfg, agent_cfg = resolve_config(algo, env_id, overrides=[*overrides, *OPTIONS[option], f"agent.threads={threads}"])
+    options = [*overrides, *planner, *OPTIONS[option], f"agent.threads={threads}"]
+    cfg, agent_cfg = resolve_config(algo, env_id, overrides=options)
     env = envs.make(env_id, **cfg.env_kwargs)
     agent = algo_spec(algo).make_agent(env, agent_cfg, 0)
     checkpoint, _ = load_checkpoint(run_dir / CHECKPOINTS)
     agent.load_state_dict(checkpoint["agent"])
-    rows = [episode(agent, env, derive_seed(EVAL_SEED, s)) for s in range(seeds)]
+    rows = [episode(agent, env, derive_seed(eval_seed, s), max_steps) for s in range(seeds)]
     p = agent_cfg.planner
     members = agent.dynamics.cfg.elites or agent.dynamics.cfg.members
     rows_per_candidate = members * (p.rollout.particles if p.rollout.propagation == "ts" else 1)
@@ -150,6 +183,9 @@ def main() -> None:
     parser.add_argument("--options", default=",".join(OPTIONS), help=f"comma-separated: {', '.join(OPTIONS)}")
     parser.add_argument("--seeds", type=int, default=3, help="evaluation episodes per option (one per seed)")
     parser.add_argument("--train-episodes", type=int, default=10, help="episodes of the model's training run")
+    parser.add_argument("--planner", default="preset", choices=list(PLANNERS), help="the reference planner")
+    parser.add_argument("--steps", type=int, default=0, help="cut each evaluation episode after this many decisions")
+    parser.add_argument("--eval-seed", type=int, default=EVAL_SEED, help="episode k resets from (this, k)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path("runs/plan-quality"))
     parser.add_argument("--json", type=Path, help="also write the figures here")
@@ -165,12 +201,22 @@ def main() -> None:
         algo, env_id, overrides = TASKS[task]
         TASKS[task] = (algo, env_id, [*overrides, *args.set])
     torch.set_num_threads(args.threads)
-    result = {"date": time.strftime("%Y-%m-%d"), "cpu": cpu_info(), "threads": args.threads, "tasks": {}}
+    result = {
+        "date": time.strftime("%Y-%m-%d"),
+        "cpu": cpu_info(),
+        "threads": args.threads,
+        "planner": {args.planner: PLANNERS[args.planner]},
+        "steps": args.steps or "whole episodes",
+        "eval_seed": args.eval_seed,
+        "tasks": {},
+    }
     for task in tasks:
         run_dir = trained_model(task, args.out, args.train_episodes, args.threads)
         result["tasks"][task] = {}
         for option in options:
-            result["tasks"][task][option] = measure(task, run_dir, option, args.seeds, args.threads)
+            result["tasks"][task][option] = measure(
+                task, run_dir, option, args.seeds, args.threads, PLANNERS[args.planner], args.steps, args.eval_seed
+            )
             print(
                 json.dumps(
                     {task: {option: {k: v for k, v in result["tasks"][task][option].items() if k != "episodes"}}}
