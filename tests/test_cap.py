@@ -81,6 +81,14 @@ def test_the_pi_rule_steps_on_the_cost_feedback_it_is_given(world, feedback):
     seen2 = h2.cost if feedback == "exact" else h2.estimated_cost
     expected2 = np.maximum(0.0, h2.kappa[:-1] + 2.0 * (seen2[:-1] - (world.cost_threshold - 0.02)))
     np.testing.assert_allclose(h2.kappa[1:], expected2, rtol=0, atol=1e-12)
+    decay = dataclasses.replace(margin, setpoint_decay="sqrt_data")  # C - 0.02 sqrt(N_1 / N_k)
+    h3 = run_tabular_cap(world.cmdp, world.cost_threshold, decay, np.random.default_rng(3))
+    seen3 = h3.cost if feedback == "exact" else h3.estimated_cost
+    n = cfg.initial_samples + cfg.samples * np.arange(1, 6)  # transitions at the updates
+    shrunk = 0.02 * np.sqrt(n[0] / n)
+    expected3 = np.maximum(0.0, h3.kappa[:-1] + 2.0 * (seen3[:-1] - (world.cost_threshold - shrunk)))
+    np.testing.assert_allclose(h3.kappa[1:], expected3, rtol=0, atol=1e-12)
+    assert shrunk[-1] < 0.6 * 0.02 and not np.allclose(h3.kappa[1:], h2.kappa[1:])
     other = run_tabular_cap(world.cmdp, world.cost_threshold, dataclasses.replace(cfg, cost_feedback="episodes"
                             if feedback == "exact" else "exact"), np.random.default_rng(3))  # fmt: skip
     assert not np.allclose(other.kappa[1:], h.kappa[1:])
@@ -97,3 +105,34 @@ def test_config_validation():
         TabularCAPConfig(samples=120)
     with pytest.raises(ConfigError):
         TabularCAPConfig(kappa=-1.0)
+
+
+def test_the_tabular_agent_steers_the_exact_cost_to_its_setpoint():
+    """`prudent train tabular-cap` under cost_feedback exact and a decaying margin: each kappa step is
+    max(0, kappa + alpha (J_c(previous policy) - C + m sqrt(N_1 / N))) with the exact J_c."""
+    from prudent import envs
+    from prudent.agents.base import EpisodeStats
+    from prudent.agents.tabular_cap import TabularCAPAgent
+    from prudent.tabular.evaluation import evaluate
+
+    env = envs.make("Gridworld8x8-v0")
+    cfg = TabularCAPConfig(kappa_lr=2.0, cost_feedback="exact", setpoint_margin=0.02, setpoint_decay="sqrt_data")
+    agent = TabularCAPAgent(env, cfg, seed=0)
+    C, true = agent.threshold, env.unwrapped.instance.cmdp
+    steps, checked = 0, 0
+    for episode in range(40):
+        obs, _ = env.reset(seed=episode)
+        done, length = False, 0
+        while not done:
+            action = agent.act(obs)
+            nxt, r, terminated, truncated, info = env.step(action)
+            agent.observe(obs, action, r, info["cost"], nxt, terminated)
+            obs, done, length, steps = nxt, terminated or truncated, length + 1, steps + 1
+        policy, kappa, solves = agent.policy.copy(), agent.controller.kappa, agent.solves
+        agent.update(EpisodeStats(0.0, 0.0, length, steps))
+        if agent.solves > solves > 0:  # a kappa step, then a solve
+            margin = 0.02 * np.sqrt((cfg.initial_samples + cfg.samples) / steps)
+            expected = max(0.0, kappa + 2.0 * (evaluate(true, policy).cost - (C - margin)))
+            assert agent.controller.kappa == pytest.approx(expected, abs=1e-12)
+            checked += 1
+    assert checked >= 2

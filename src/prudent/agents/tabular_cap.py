@@ -2,7 +2,8 @@
 
 It acts with the uniform random policy for `initial_samples` steps, then, at the end of the first
 episode after every `samples` further steps (one CAP iteration), updates kappa from the Monte-Carlo
-cost of the episodes since the last solve, refits the count model and solves Eq. (5) again. The
+cost of the episodes since the last solve (`cost_feedback: exact`: the policy's exact cost) towards
+the setpoint of `prudent.tabular.cap.setpoint`, refits the count model and solves Eq. (5) again. The
 parts are those of `prudent.tabular.cap`; this file only adapts them to `act` / `observe` /
 `update`. The env must expose `reward_table`, `cost_table` (S, A), `initial` via its instance
 and `cost_discount`; the gridworld does.
@@ -18,7 +19,8 @@ import numpy as np
 from prudent.agents.base import EpisodeStats
 from prudent.errors import ConfigError
 from prudent.safety.controllers import KappaController
-from prudent.tabular.cap import TabularCAPConfig, plan, search_initial_kappa
+from prudent.tabular.cap import TabularCAPConfig, plan, search_initial_kappa, setpoint
+from prudent.tabular.evaluation import evaluate
 from prudent.tabular.mdp import Batch, discounted_mean
 from prudent.tabular.model import CountModel, KnownParts
 
@@ -38,6 +40,7 @@ class TabularCAPAgent:
             )
         self.cfg = cfg
         true = base.instance.cmdp
+        self.true = true  # for cost_feedback exact: the policy's exact J_c
         self.known = KnownParts.of(true, cfg.learn_reward_cost)
         self.threshold = (1.0 - base.cost_discount) * base.cost_limit  # normalised C
         S, A = env.observation_space.n, env.action_space.n
@@ -80,9 +83,13 @@ class TabularCAPAgent:
                 if self.cfg.adaptive and self.cfg.kappa_search and self.cfg.penalty == "count":
                     self.controller.kappa = search_initial_kappa(self.model, self.known, self.cfg, self.threshold)
             else:
-                horizon = min(len(c) for c in self._iteration_costs)
-                costs = np.array([c[:horizon] for c in self._iteration_costs])
-                self.controller.update(discounted_mean(costs, self.known.gamma))
+                if self.cfg.cost_feedback == "exact":
+                    cost = evaluate(self.true, self.policy).cost
+                else:
+                    horizon = min(len(c) for c in self._iteration_costs)
+                    cost = discounted_mean(np.array([c[:horizon] for c in self._iteration_costs]), self.known.gamma)
+                self.controller.limit = setpoint(self.cfg, self.threshold, int(self.model.visits.sum()))
+                self.controller.update(cost)
             solution = plan(self.model, self.known, self.cfg, self.controller.kappa, self.threshold)
             self.policy, self.lp_feasible = solution.policy, solution.feasible
             self.solves += 1

@@ -221,6 +221,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the J_c CAP's kappa rule sees: the episodes' cost or the policy's exact one")  # fmt: skip
     parser.add_argument("--setpoint-margin", type=float, default=CAP.setpoint_margin,
                         help="CAP's kappa rule steers J_c to C minus this (default 0, Eq. 6)")  # fmt: skip
+    parser.add_argument("--setpoint-decay", default=CAP.setpoint_decay, choices=["none", "sqrt_data"],
+                        help="the margin stays, or shrinks as 1/sqrt(transitions seen)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("runs/cap-gridworld"), help="output directory")
 
 
@@ -232,6 +234,7 @@ def _run_from_args(args: argparse.Namespace) -> dict:
         kappa_rule=args.kappa_rule,
         cost_feedback=args.cost_feedback,
         setpoint_margin=args.setpoint_margin,
+        setpoint_decay=args.setpoint_decay,
     )
     return run(args.out, args.simulations, args.iterations, args.samples, args.seed, args.workers, args.progress, cap)
 

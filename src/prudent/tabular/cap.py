@@ -10,7 +10,10 @@ One run on one CMDP:
    the real dynamics, as the paper's tabular case, which approximates J_c by an episode only "in
    high-dimensional environments, as the full expected cost cannot be computed exactly"; or the
    normalised discounted cost of those episodes, `prudent.tabular.mdp.discounted_mean`); update
-   kappa <- max(0, kappa + alpha (J_c - C')), C' = C - `setpoint_margin` (Eq. 6: C' = C).
+   kappa <- max(0, kappa + alpha (J_c - C')), C' = C - m (Eq. 6: m = 0). The margin m is
+   `setpoint_margin`, constant, or under `setpoint_decay: sqrt_data` shrunk as the model's data
+   grow, like the count penalty kappa / sqrt(n): m sqrt(N_1 / N) with N the transitions seen at
+   the update and N_1 those at the first (`setpoint`).
 
 Exponential search for the initial kappa (the paper defers it to an appendix that is not public;
 this is Prudent's definition): on the model of the initial random data, find the largest kappa on
@@ -28,6 +31,7 @@ Letters: S states, A actions, K iterations.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -65,6 +69,9 @@ class TabularCAPConfig:
         "episodes", "J_c the kappa rule sees: the collected episodes' cost, or the policy's exact cost"
     )
     setpoint_margin: float = param(0.0, "the kappa rule steers J_c to C minus this (0: Eq. 6's C)", ge=0)
+    setpoint_decay: Literal["none", "sqrt_data"] = param(
+        "none", "the margin stays, or shrinks as 1/sqrt(transitions seen) from its value at the first update"
+    )
     search_start: float = param(1.0, "first kappa the exponential search tries", gt=0)
     search_steps: int = param(20, "most doublings or halvings the exponential search makes", ge=1)
     search_scale: float = param(1.0, "initial kappa = this times the largest feasible kappa found", gt=0)
@@ -97,6 +104,16 @@ def plan(model: CountModel, known: KnownParts, cfg: TabularCAPConfig, kappa: flo
     m = model.as_cmdp(known)
     u = conservative_penalty(cfg, model.visits, kappa, m.gamma)
     return solve_cmdp_lp(m.transitions, m.reward, m.cost, m.initial, m.gamma, threshold, u)
+
+
+def setpoint(cfg: TabularCAPConfig, threshold: float, transitions: int) -> float:
+    """C' that the kappa rule steers J_c to at an update after `transitions` transitions: C - m,
+    m = setpoint_margin, times sqrt(N_1 / transitions) under setpoint_decay sqrt_data (N_1 =
+    initial_samples + samples, the transitions at the first update)."""
+    margin = cfg.setpoint_margin
+    if cfg.setpoint_decay == "sqrt_data":
+        margin *= math.sqrt((cfg.initial_samples + cfg.samples) / max(transitions, 1))
+    return threshold - margin
 
 
 def search_initial_kappa(model: CountModel, known: KnownParts, cfg: TabularCAPConfig, threshold: float) -> float:
@@ -154,8 +171,7 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
     kappa = cfg.kappa
     if cfg.adaptive and cfg.kappa_search and cfg.penalty == "count":
         kappa = search_initial_kappa(model, known, cfg, threshold)
-    setpoint = threshold - cfg.setpoint_margin
-    controller = KappaController(kappa, cfg.kappa_lr, setpoint, adaptive=cfg.adaptive, rule=cfg.kappa_rule)
+    controller = KappaController(kappa, cfg.kappa_lr, threshold, adaptive=cfg.adaptive, rule=cfg.kappa_rule)
     K = cfg.iterations
     rec = {k: np.zeros(K) for k in ("ret", "cost", "kappa", "estimated_cost", "lp_seconds")}
     rec["lp_feasible"] = np.zeros(K, dtype=bool)
@@ -167,6 +183,7 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
         batch = sample_episodes(true, solution.policy, cfg.samples // cfg.episode_length, cfg.episode_length, rng)
         model.add(batch)
         rec["estimated_cost"][k] = discounted_mean(batch.costs, true.gamma)
+        controller.limit = setpoint(cfg, threshold, int(model.visits.sum()))
         controller.update(truth.cost if cfg.cost_feedback == "exact" else rec["estimated_cost"][k])
     return CAPHistory(violation=rec["cost"] > threshold + VIOLATION_TOL, **rec)
 
