@@ -21,22 +21,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from prudent import envs
-from prudent.agents import algo_spec
 from prudent.models.branched import ensemble_step
-from prudent.render import EVAL_SEED
-from prudent.train.loop import load_run_config
-from prudent.train.rundir import CHECKPOINTS, load_checkpoint, write_json
+from prudent.render import EVAL_SEED, load_agent
+from prudent.train.rundir import write_json
 
 
 def model_error(run_dir: Path, horizon: int, every: int) -> dict:
-    cfg, agent_cfg = load_run_config(run_dir)
+    cfg, env, agent, checkpoint, path = load_agent(run_dir)
     if cfg.algo != "cmbpo":
         raise SystemExit(f"{run_dir} is a {cfg.algo} run; this measures CMBPO's model")
-    env = envs.make(cfg.env, **cfg.env_kwargs)
-    agent = algo_spec("cmbpo").make_agent(env, agent_cfg, 0)
-    checkpoint, path = load_checkpoint(run_dir / CHECKPOINTS)
-    agent.load_state_dict(checkpoint["agent"])
     obs, _ = env.reset(seed=EVAL_SEED)
     rows, done = [], False
     while not done:

@@ -33,6 +33,24 @@ def _act(agent: Any, obs: Any, deterministic: bool) -> Any:
     return agent.act(obs, deterministic=deterministic)
 
 
+def load_agent(run_dir: Path, render_mode: str | None = None) -> tuple[Any, Any, Any, dict, Path]:
+    """A saved run's agent on a fresh env: (train config, env, agent, checkpoint, its path), the
+    agent rebuilt from config.yaml and loaded from the newest usable checkpoint."""
+    from prudent import envs
+    from prudent.agents import algo_spec
+    from prudent.seeding import derive_seed
+    from prudent.train.loop import load_run_config
+    from prudent.train.rundir import CHECKPOINTS, load_checkpoint
+
+    cfg, agent_cfg = load_run_config(Path(run_dir))
+    checkpoint, path = load_checkpoint(Path(run_dir) / CHECKPOINTS)
+    kwargs = {**cfg.env_kwargs, **({"render_mode": render_mode} if render_mode else {})}
+    env = envs.make(cfg.env, **kwargs)  # ConfigError if it cannot render
+    agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
+    agent.load_state_dict(checkpoint["agent"])
+    return cfg, env, agent, checkpoint, path
+
+
 def evaluate(
     run_dir: Path,
     episodes: int = 10,
@@ -45,19 +63,11 @@ def evaluate(
 ) -> dict:
     """Run `episodes` fresh episodes of the run's agent; returns (and, if `record`, writes to
     eval.json) the per-episode and mean return, cost (J_c) and violations."""
-    from prudent import envs
-    from prudent.agents import algo_spec
     from prudent.seeding import derive_seed
-    from prudent.train.loop import load_run_config
-    from prudent.train.rundir import CHECKPOINTS, load_checkpoint, write_json
+    from prudent.train.rundir import write_json
 
     run_dir = Path(run_dir)
-    cfg, agent_cfg = load_run_config(run_dir)
-    checkpoint, path = load_checkpoint(run_dir / CHECKPOINTS)
-    kwargs = {**cfg.env_kwargs, **({"render_mode": "rgb_array"} if render else {})}
-    env = envs.make(cfg.env, **kwargs)  # ConfigError if it cannot render
-    agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
-    agent.load_state_dict(checkpoint["agent"])
+    cfg, env, agent, checkpoint, path = load_agent(run_dir, render_mode="rgb_array" if render else None)
     if model_quality is not None and not hasattr(agent, "predict_step"):
         raise ConfigError(
             f"{cfg.algo} has no model to predict its next step; --model-quality works for the "

@@ -173,6 +173,7 @@ class MPCAgent:
         self._plan_stats: list[tuple[float, float, float, int, float]] = []
         self._u: dict[str, float] = {}
         self._last_obs: np.ndarray | None = None
+        self.last_plan = None
 
     def _rule(self):
         p = self.cfg.planner
@@ -193,6 +194,7 @@ class MPCAgent:
             return self.rng.uniform(self.low_np, self.high_np).astype(np.float32)
         start = time.perf_counter()
         result = self.plan(torch.as_tensor(obs, dtype=torch.float32, device=self.device))
+        self.last_plan = result  # the latest decision's PlanResult (its elites' predicted return and cost)
         self._plan_seconds.append(time.perf_counter() - start)
         u = self._u.get("u", np.nan)
         self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction, result.evaluated, u))
