@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Round 5 report (RULE5.md): the selected setting on draws 19, 20, 21. Usage: report5.sh M0
-cd /work/main
+cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 m=$1
 for seed in 19 20 21; do

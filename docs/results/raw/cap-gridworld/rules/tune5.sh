@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Round 5 tuning (RULE5.md), on the tuning draw only (--seed 100, never reported).
-cd /work/main
+cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 for m in 0.02 0.015 0.03; do
   out=runs/gridworld-tuning/r5-exact-lr1-decay-m$m
