@@ -3,7 +3,8 @@
 It acts with the uniform random policy for `initial_samples` steps, then, at the end of the first
 episode after every `samples` further steps (one CAP iteration), updates kappa from the Monte-Carlo
 cost of the episodes since the last solve (`cost_feedback: exact`: the policy's exact cost) towards
-the setpoint of `prudent.tabular.cap.setpoint`, refits the count model and solves Eq. (5) again. The
+its setpoint (`prudent.tabular.cap.update_kappa`, shared with the study), refits the count model
+and solves Eq. (5) again. The
 parts are those of `prudent.tabular.cap`; this file only adapts them to `act` / `observe` /
 `update`. The env must expose `reward_table`, `cost_table` (S, A), `initial` via its instance
 and `cost_discount`; the gridworld does.
@@ -19,7 +20,7 @@ import numpy as np
 from prudent.agents.base import EpisodeStats
 from prudent.errors import ConfigError
 from prudent.safety.controllers import KappaController
-from prudent.tabular.cap import TabularCAPConfig, plan, search_initial_kappa, setpoint
+from prudent.tabular.cap import TabularCAPConfig, plan, search_initial_kappa, update_kappa
 from prudent.tabular.evaluation import evaluate
 from prudent.tabular.mdp import Batch, discounted_mean
 from prudent.tabular.model import CountModel, KnownParts
@@ -88,8 +89,7 @@ class TabularCAPAgent:
                 else:
                     horizon = min(len(c) for c in self._iteration_costs)
                     cost = discounted_mean(np.array([c[:horizon] for c in self._iteration_costs]), self.known.gamma)
-                self.controller.limit = setpoint(self.cfg, self.threshold, int(self.model.visits.sum()))
-                self.controller.update(cost)
+                update_kappa(self.controller, self.cfg, self.threshold, int(self.model.visits.sum()), cost)
             solution = plan(self.model, self.known, self.cfg, self.controller.kappa, self.threshold)
             self.policy, self.lp_feasible = solution.policy, solution.feasible
             self.solves += 1

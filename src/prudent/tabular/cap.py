@@ -116,6 +116,14 @@ def setpoint(cfg: TabularCAPConfig, threshold: float, transitions: int) -> float
     return threshold - margin
 
 
+def update_kappa(
+    controller: KappaController, cfg: TabularCAPConfig, threshold: float, transitions: int, cost: float
+) -> None:
+    """One kappa step on the measured J_c `cost`, towards the `setpoint` after `transitions` transitions."""
+    controller.limit = setpoint(cfg, threshold, transitions)
+    controller.update(cost)
+
+
 def search_initial_kappa(model: CountModel, known: KnownParts, cfg: TabularCAPConfig, threshold: float) -> float:
     """Largest kappa on the grid search_start * 2**j for which Eq. (5) is feasible, times search_scale."""
     m = model.as_cmdp(known)
@@ -183,8 +191,8 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
         batch = sample_episodes(true, solution.policy, cfg.samples // cfg.episode_length, cfg.episode_length, rng)
         model.add(batch)
         rec["estimated_cost"][k] = discounted_mean(batch.costs, true.gamma)
-        controller.limit = setpoint(cfg, threshold, int(model.visits.sum()))
-        controller.update(truth.cost if cfg.cost_feedback == "exact" else rec["estimated_cost"][k])
+        feedback = truth.cost if cfg.cost_feedback == "exact" else rec["estimated_cost"][k]
+        update_kappa(controller, cfg, threshold, int(model.visits.sum()), feedback)
     return CAPHistory(violation=rec["cost"] > threshold + VIOLATION_TOL, **rec)
 
 
