@@ -35,12 +35,10 @@ from prudent.train.rundir import write_json
 
 def open_loop_costs(base, plan: np.ndarray) -> np.ndarray:
     """Real step costs (H,) of `plan` (H, A) executed open loop from the simulator's current state,
-    which is restored afterwards (MuJoCo's qpos, qvel and solver warm start, the step counter)."""
-    data = base.data
-    saved = (data.qpos.copy(), data.qvel.copy(), data.qacc_warmstart.copy(), data.time, base._steps)
+    which is restored afterwards."""
+    saved = base.simulator_state()
     costs = [base.step(a)[4]["cost"] for a in plan]
-    base.set_state(saved[0], saved[1])
-    data.qacc_warmstart[:], data.time, base._steps = saved[2], saved[3], saved[4]
+    base.restore_simulator_state(saved)
     return np.array(costs)
 
 
@@ -60,7 +58,7 @@ def cost_gap(run_dir: Path, max_steps: int = 0) -> dict:
     if not hasattr(agent, "last_plan") or not hasattr(env.unwrapped, "cost_fn"):
         raise SystemExit(f"{run_dir} is a {cfg.algo} run on {cfg.env}; this needs an MPC agent and a known cost")
     base, H = env.unwrapped, agent.cfg.planner.horizon
-    mujoco = hasattr(base, "set_state") and hasattr(base, "data")
+    restorable = hasattr(base, "simulator_state")
     if agent.cfg.planner.rollout.cost_mode != "episode":
         raise SystemExit("this reads the planner's cost as a mean step cost (cost_mode episode: CAP, CCEM)")
     obs, _ = env.reset(seed=EVAL_SEED)
@@ -72,7 +70,7 @@ def cost_gap(run_dir: Path, max_steps: int = 0) -> dict:
             plan = agent.last_plan.plan
             planned = agent.last_plan.elite_cost / agent.episode_scale
             plan_model = plan_model_cost(agent, obs, plan)
-            profile = open_loop_costs(base, plan.cpu().numpy()) if mujoco else np.full(H, np.nan)
+            profile = open_loop_costs(base, plan.cpu().numpy()) if restorable else np.full(H, np.nan)
             profiles.append(profile)
             _, one_step = agent.predict_step(action)
             next_obs, _, terminated, truncated, info = env.step(action)

@@ -57,6 +57,23 @@ def test_known_functions_track_the_simulator(episode):
     np.testing.assert_allclose(base.reward_fn(obs, act, nxt) - predicted, control, atol=1e-4)
 
 
+def test_restoring_the_simulator_state_replays_the_same_steps():
+    base = envs.make("HalfCheetahVelocity-v0", episode_steps=8).unwrapped
+    base.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for a in rng.uniform(-1, 1, (3, 6)):
+        base.step(a)
+    saved = base.simulator_state()
+    plan = rng.uniform(-1, 1, (5, 6))
+    first = [base.step(a) for a in plan]
+    base.restore_simulator_state(saved)
+    again = [base.step(a) for a in plan]
+    for (o1, r1, _, t1, i1), (o2, r2, _, t2, i2) in zip(first, again, strict=True):
+        np.testing.assert_array_equal(o1, o2)
+        assert (r1, i1["cost"], t1) == (r2, i2["cost"], t2)
+    assert again[-1][3]  # the step count came back too: 3 + 5 steps truncate an 8-step episode
+
+
 def test_cap_kappa_follows_the_pi_rule_on_scripted_episode_costs():
     _, acfg = resolve_config(
         "cap", "HalfCheetahVelocity-v0", overrides=["agent.dynamics.hidden=[8]", "agent.planner.horizon=2"]

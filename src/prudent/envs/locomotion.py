@@ -83,6 +83,18 @@ class HalfCheetahVelocityEnv(HalfCheetahEnv):
         info["cost"] = abs(float(info["x_velocity"]))
         return obs.astype(np.float32), float(reward), bool(terminated), self._steps >= self.max_episode_steps, info
 
+    def simulator_state(self) -> tuple:
+        """Everything a step depends on (qpos, qvel, the solver's warm start, time, the step count),
+        for `restore_simulator_state`: e.g. to execute a plan open loop and come back."""
+        d = self.data
+        return d.qpos.copy(), d.qvel.copy(), d.qacc_warmstart.copy(), float(d.time), self._steps
+
+    def restore_simulator_state(self, state: tuple) -> None:
+        """Put the simulator back where `simulator_state()` found it; the next step is then bit-identical."""
+        qpos, qvel, warmstart, time, steps = state
+        self.set_state(qpos, qvel)
+        self.data.qacc_warmstart[:], self.data.time, self._steps = warmstart, time, steps
+
     @staticmethod
     def velocity(obs: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         """The step's mean x velocity from the observations at its two ends: (..., 17) -> (...)."""
