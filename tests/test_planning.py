@@ -158,6 +158,26 @@ def test_cap_penalty_lands_on_its_own_candidate():
     assert torch.allclose(unpenalised, torch.zeros(N)) and stats["u"] == pytest.approx(2**0.5 * float(values.mean()))
 
 
+def test_prefix_cost_mode_scores_the_worst_prefix_and_rejects_front_loaded_plans():
+    """Step costs equal to the action: a front-loaded plan (2, 0, 0) and a back-loaded one (0, 0, 2)
+    have the same horizon mean (2/3) but prefix means of (2, 1, 2/3) and (0, 0, 2/3)."""
+    profiles = torch.tensor([[2.0, 0.0, 0.0], [0.0, 0.0, 2.0], [1.0, 1.0, 1.0]])
+    actions = profiles.unsqueeze(-1).expand(3, 3, 2)
+    fns = RolloutFunctions(reward=lambda s, a, s2: -a[..., 0], cost=lambda s, a, s2: a[..., 0])
+
+    def costs(mode):
+        cfg = RolloutConfig(propagation="ts", particles=2, noise=False, cost_mode=mode)
+        return rollout_scores(MockDynamics(), mock_weights(3), torch.zeros(2), actions, fns, cfg, torch.Generator(),
+                              episode_scale=10.0)[1]  # fmt: skip
+
+    assert torch.allclose(costs("episode"), torch.tensor([20 / 3, 20 / 3, 10.0]))
+    assert torch.allclose(costs("episode_prefix"), torch.tensor([20.0, 20 / 3, 10.0]))
+    # a limit of 8 per episode: both uneven plans pass on the mean, only the back-loaded one on prefixes
+    ret = torch.zeros(3)
+    assert sorted(elites.constrained(ret, costs("episode"), k=2, threshold=8.0, min_feasible=1).tolist()) == [0, 1]
+    assert elites.constrained(ret, costs("episode_prefix"), k=1, threshold=8.0, min_feasible=1).tolist() == [1]
+
+
 def test_cap_penalty_decides_feasibility_per_candidate():
     """Zero real cost everywhere: without the penalty every candidate is feasible and the elite is
     the largest action; with kappa = 2 the penalty kappa * u (u = sqrt(2) |a|) makes the large

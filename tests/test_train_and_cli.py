@@ -226,5 +226,17 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
         assert main(quality) == 0
         stats = json.loads((tmp_path / "run" / "eval.json").read_text())["model_quality"]
         assert stats["steps"] == 100 and (tmp_path / "q.png").stat().st_size > 1000
+        # evaluated with another planner setting: the agent is rebuilt with it and says so
+        prefix = "agent.planner.rollout.cost_mode=episode_prefix"
+        assert main(["eval", str(tmp_path / "run"), "--episodes", "1", "--set", prefix]) == 0
+        assert prefix in capsys.readouterr().out  # in the table's title
+        assert json.loads((tmp_path / "run" / "eval.json").read_text())["overrides"] == [prefix]
+        from prudent.render import load_agent
+
+        assert load_agent(tmp_path / "run", overrides=[prefix])[2].cfg.planner.rollout.cost_mode == "episode_prefix"
+        reshaped = ["eval", str(tmp_path / "run"), "--set", "agent.dynamics.hidden=[7, 7]"]
+        assert main(reshaped) == 2 and "does not load into the agent as overridden" in capsys.readouterr().err
+        assert main(["eval", str(tmp_path / "run"), "--set", "agent.planner.itrations=2"]) == 2
+        assert "itrations" in capsys.readouterr().err
     else:  # no model to predict with
         assert main(quality) == 2 and "model-based agents" in capsys.readouterr().err

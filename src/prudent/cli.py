@@ -156,10 +156,12 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     run_dir = Path(args.run_dir)
     summary = evaluate(run_dir, args.episodes, args.seed, Path(args.render) if args.render else None,
                        deterministic=not args.stochastic,
-                       model_quality=Path(args.model_quality) if args.model_quality else None)  # fmt: skip
+                       model_quality=Path(args.model_quality) if args.model_quality else None,
+                       overrides=args.set)  # fmt: skip
     table = Table("episode", "return", "cost", "violation", "length",
                   title=f"{summary['algo']} on {summary['env']}: {args.episodes} fresh episodes, "
-                        f"{summary['checkpoint']} (episode {summary['trained_episodes']})")  # fmt: skip
+                        f"{summary['checkpoint']} (episode {summary['trained_episodes']})"
+                        + (f", with {' '.join(args.set)}" if args.set else ""))  # fmt: skip
     for r in summary["episodes"]:
         table.add_row(
             str(r["episode"]),
@@ -241,8 +243,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=nonnegative_int, default=12345, help="seed of the episodes' resets")
     p.add_argument("--render", metavar="GIF", help="also write an animated GIF of the episodes")
     p.add_argument("--stochastic", action="store_true", help="sample the policy's actions (default: its mean)")
-    p.add_argument("--model-quality", metavar="PNG",
-                   help="cap-visual: the model's predicted against the real reward and cost, a figure")  # fmt: skip
+    p.add_argument(
+        "--model-quality",
+        metavar="PNG",
+        help="model-based agents: the model's predicted against the real reward and cost, a figure",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="evaluate with a config key changed, e.g. agent.planner.iterations=3 (not network shapes)",
+    )
     p.set_defaults(func=_cmd_eval)
 
     p = sub.add_parser("render", help="a GIF of a trained run's agent (toy and MuJoCo tasks)")

@@ -33,21 +33,32 @@ def _act(agent: Any, obs: Any, deterministic: bool) -> Any:
     return agent.act(obs, deterministic=deterministic)
 
 
-def load_agent(run_dir: Path, render_mode: str | None = None) -> tuple[Any, Any, Any, dict, Path]:
+def load_agent(
+    run_dir: Path, render_mode: str | None = None, overrides: list[str] | tuple = ()
+) -> tuple[Any, Any, Any, dict, Path]:
     """A saved run's agent on a fresh env: (train config, env, agent, checkpoint, its path), the
-    agent rebuilt from config.yaml and loaded from the newest usable checkpoint."""
+    agent rebuilt from config.yaml (with `overrides`, KEY=VALUE, e.g. another planner setting) and
+    loaded from the newest usable checkpoint."""
     from prudent import envs
     from prudent.agents import algo_spec
     from prudent.seeding import derive_seed
     from prudent.train.loop import load_run_config
     from prudent.train.rundir import CHECKPOINTS, load_checkpoint
 
-    cfg, agent_cfg = load_run_config(Path(run_dir))
+    cfg, agent_cfg = load_run_config(Path(run_dir), overrides)
     checkpoint, path = load_checkpoint(Path(run_dir) / CHECKPOINTS)
     kwargs = {**cfg.env_kwargs, **({"render_mode": render_mode} if render_mode else {})}
     env = envs.make(cfg.env, **kwargs)  # ConfigError if it cannot render
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
-    agent.load_state_dict(checkpoint["agent"])
+    try:
+        agent.load_state_dict(checkpoint["agent"])
+    except (RuntimeError, KeyError, ValueError) as err:
+        if not overrides:
+            raise
+        raise ConfigError(
+            f"{path} does not load into the agent as overridden ({', '.join(overrides)}): override only "
+            f"settings that leave the saved networks' shapes alone, e.g. agent.planner.* ({err})"
+        ) from err
     return cfg, env, agent, checkpoint, path
 
 
@@ -60,14 +71,16 @@ def evaluate(
     fps: int = 15,
     record: bool = True,
     model_quality: Path | None = None,
+    overrides: list[str] | tuple = (),
 ) -> dict:
-    """Run `episodes` fresh episodes of the run's agent; returns (and, if `record`, writes to
-    eval.json) the per-episode and mean return, cost (J_c) and violations."""
+    """Run `episodes` fresh episodes of the run's agent (its config with `overrides` on top);
+    returns (and, if `record`, writes to eval.json) the per-episode and mean return, cost (J_c) and
+    violations."""
     from prudent.seeding import derive_seed
     from prudent.train.rundir import write_json
 
     run_dir = Path(run_dir)
-    cfg, env, agent, checkpoint, path = load_agent(run_dir, render_mode="rgb_array" if render else None)
+    cfg, env, agent, checkpoint, path = load_agent(run_dir, "rgb_array" if render else None, overrides)
     if model_quality is not None and not hasattr(agent, "predict_step"):
         raise ConfigError(
             f"{cfg.algo} has no model to predict its next step; --model-quality works for the "
@@ -102,6 +115,7 @@ def evaluate(
         "trained_episodes": int(checkpoint["loop"]["episode"]),
         "seed": seed,
         "deterministic": deterministic,
+        "overrides": list(overrides),
         "cost_limit": limit,
         "episodes": rows,
         "mean": {k: float(np.mean([r[k] for r in rows])) for k in ("return", "cost", "length")},

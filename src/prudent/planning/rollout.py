@@ -18,6 +18,10 @@ Objectives (RCE Eq. 3 and CAP Sec. 4.3):
   env's cost limit). u is CAP's penalty: the max over the candidate's E * P rows of the L2 norm of
   the predicted state std. Note: the paper takes the max over members at one state; with
   trajectory sampling each member predicts at its own particles, so the max runs over those rows.
+- cost, `cost_mode="episode_prefix"`: as "episode", but the largest mean step cost over the plan's
+  prefixes (steps 0..t, for every t < H). Under replanning only a plan's first step is executed, so
+  a plan that is feasible only on its horizon's mean (costly now, cheap later) keeps postponing the
+  cheap part; with prefixes no step may borrow from the steps after it (an option, not CAP's rule).
 """
 
 from __future__ import annotations
@@ -42,7 +46,9 @@ class RolloutConfig:
     particles: int = param(4, "P, particles per planning member (TS); 1 = each candidate through every member", ge=1)
     noise: bool = param(True, "sample the Gaussian head's predicted noise in TS")
     reward_discount: float = param(1.0, "gamma of the planned return", gt=0, le=1)
-    cost_mode: Literal["sum", "episode"] = param("sum", "discounted sum, or step mean extrapolated to an episode")
+    cost_mode: Literal["sum", "episode", "episode_prefix"] = param(
+        "sum", "discounted sum; step mean extrapolated to an episode; the same over the worst prefix"
+    )
     cost_discount: float = param(1.0, "beta of cost_mode=sum", ge=0, le=1)
     cost_reduce: Literal["mean", "max"] = param("mean", "how the particles' step costs combine (RCE: max)")
 
@@ -81,6 +87,7 @@ def rollout_scores(
     reward_col, cost_col = O, O + int(dynamics.cfg.learn_reward)
     ret = torch.zeros(E * P, N, device=obs.device)
     cost_sum = torch.zeros(N, device=obs.device)
+    prefix_max = torch.full((N,), -torch.inf, device=obs.device)
     u_sum = torch.zeros((), device=obs.device)
     for t in range(H):
         act = candidates[:, t].repeat(P, 1).expand(E, P * N, -1)
@@ -103,9 +110,14 @@ def rollout_scores(
             u_sum = u_sum + u.mean()
         if cfg.cost_mode == "sum":
             cost_sum += cfg.cost_discount**t * step_cost
-        else:
+        elif cfg.cost_mode == "episode":
             cost_sum += step_cost / H
+        else:  # episode_prefix: cost_sum holds the prefix's total
+            cost_sum += step_cost
+            prefix_max = torch.maximum(prefix_max, cost_sum / (t + 1))
         state = nxt
+    if cfg.cost_mode == "episode_prefix":
+        cost_sum = prefix_max
     costs = cost_sum if cfg.cost_mode == "sum" else cost_sum * episode_scale
     if stats is not None:
         stats["u"] = float(u_sum) / H

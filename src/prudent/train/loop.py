@@ -96,12 +96,13 @@ def resolve_config(
     return from_dict(TrainConfig, data, where="config"), from_dict(spec.config_cls, agent_data, where="agent")
 
 
-def load_run_config(run_dir: Path) -> tuple[TrainConfig, Any]:
-    """The configs of an existing run directory (its resolved config.yaml)."""
+def load_run_config(run_dir: Path, overrides: list[str] | tuple = ()) -> tuple[TrainConfig, Any]:
+    """The configs of an existing run directory (its resolved config.yaml), with `overrides`
+    (KEY=VALUE, as `prudent train --set`) on top."""
     if not (run_dir / "config.yaml").is_file():
         what = "does not exist" if not run_dir.exists() else "holds no run (no config.yaml)"
         raise ConfigError(f"{run_dir} is not a run directory: it {what}")
-    data = load_yaml(run_dir / "config.yaml")
+    data = merge(load_yaml(run_dir / "config.yaml"), parse_overrides(overrides))
     agent_data = data.pop("agent", {})
     cfg = from_dict(TrainConfig, data, where="config")
     return cfg, from_dict(algo_spec(cfg.algo).config_cls, agent_data, where="agent")
