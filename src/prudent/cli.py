@@ -157,7 +157,7 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     summary = evaluate(run_dir, args.episodes, args.seed, Path(args.render) if args.render else None,
                        deterministic=not args.stochastic,
                        model_quality=Path(args.model_quality) if args.model_quality else None,
-                       overrides=args.set)  # fmt: skip
+                       overrides=args.set, progress=not args.no_progress)  # fmt: skip
     table = Table("episode", "return", "cost", "violation", "length",
                   title=f"{summary['algo']} on {summary['env']}: {args.episodes} fresh episodes, "
                         f"{summary['checkpoint']} (episode {summary['trained_episodes']})"
@@ -255,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="evaluate with a config key changed, e.g. agent.planner.iterations=3 (not network shapes)",
     )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_eval)
 
     p = sub.add_parser("render", help="a GIF of a trained run's agent (toy and MuJoCo tasks)")

@@ -72,11 +72,13 @@ def evaluate(
     record: bool = True,
     model_quality: Path | None = None,
     overrides: list[str] | tuple = (),
+    progress: bool = False,
 ) -> dict:
     """Run `episodes` fresh episodes of the run's agent (its config with `overrides` on top);
     returns (and, if `record`, writes to eval.json) the per-episode and mean return, cost (J_c) and
     violations."""
     from prudent.seeding import derive_seed
+    from prudent.train.progress import progress_bar
     from prudent.train.rundir import write_json
 
     run_dir = Path(run_dir)
@@ -88,24 +90,26 @@ def evaluate(
         )
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
     rows, frames, steps = [], [], []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=derive_seed(seed, k))
-        if hasattr(agent, "reset_episode"):  # planners: the warm start (and a latent filter) begin afresh
-            agent.reset_episode()
-        frames += [env.render()] if render else []
-        ret, cost, length, done = 0.0, 0.0, 0, False
-        while not done:
-            action = _act(agent, obs, deterministic)
-            predicted = agent.predict_step(action) if model_quality is not None else None
-            obs, reward, terminated, truncated, info = env.step(action)
-            if predicted is not None:
-                steps.append((k + 1, *predicted, float(reward), float(info["cost"])))
-            ret += float(reward)
-            cost += discount**length * float(info["cost"])
-            length += 1
-            done = terminated or truncated
+    with progress_bar(f"eval {cfg.algo} on {cfg.env}", episodes, enabled=progress) as advance:
+        for k in range(episodes):
+            obs, _ = env.reset(seed=derive_seed(seed, k))
+            if hasattr(agent, "reset_episode"):  # planners: the warm start (and a latent filter) begin afresh
+                agent.reset_episode()
             frames += [env.render()] if render else []
-        rows.append({"episode": k + 1, "return": ret, "cost": cost, "violation": cost > limit, "length": length})
+            ret, cost, length, done = 0.0, 0.0, 0, False
+            while not done:
+                action = _act(agent, obs, deterministic)
+                predicted = agent.predict_step(action) if model_quality is not None else None
+                obs, reward, terminated, truncated, info = env.step(action)
+                if predicted is not None:
+                    steps.append((k + 1, *predicted, float(reward), float(info["cost"])))
+                ret += float(reward)
+                cost += discount**length * float(info["cost"])
+                length += 1
+                done = terminated or truncated
+                frames += [env.render()] if render else []
+            rows.append({"episode": k + 1, "return": ret, "cost": cost, "violation": cost > limit, "length": length})
+            advance(status=f"return {ret:.4g}, cost {cost:.4g}")
     env.close()
     summary = {
         "run": str(run_dir),
