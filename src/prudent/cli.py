@@ -150,6 +150,11 @@ def _cmd_bench(args: argparse.Namespace) -> None:
         console.print(f"written: {args.out}")
 
 
+def _figure(x: float) -> str:
+    """A return or cost for a table: one decimal from 100 on (1483.2, not 1.48e+03), else 4 digits."""
+    return f"{x:.1f}" if abs(x) >= 100 else f"{x:.4g}"
+
+
 def _cmd_eval(args: argparse.Namespace) -> None:
     from prudent.render import evaluate
 
@@ -165,13 +170,13 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     for r in summary["episodes"]:
         table.add_row(
             str(r["episode"]),
-            f"{r['return']:.3g}",
-            f"{r['cost']:.3g}",
+            _figure(r["return"]),
+            _figure(r["cost"]),
             "yes" if r["violation"] else "",
             str(r["length"]),
         )
     m = summary["mean"]
-    table.add_row("mean", f"{m['return']:.3g}", f"{m['cost']:.3g}", f"{summary['violations']}", f"{m['length']:.0f}")
+    table.add_row("mean", _figure(m["return"]), _figure(m["cost"]), f"{summary['violations']}", f"{m['length']:.0f}")
     console.print(table)
     for name, q in (summary.get("model_quality") or {}).items():
         if isinstance(q, dict):
