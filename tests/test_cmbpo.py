@@ -203,6 +203,10 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     assert (tmp_path / "curves-HalfCheetahSafe-v0.png").is_file()
     only = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only"])  # runs nothing
     assert only["results"] == summary["results"]
+    cut = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only", "--first-episodes", "4"])
+    assert cut["results"]["HalfCheetahSafe-v0"]["cmbpo"]["env_steps"] == 800  # each run at its first 4 episodes
+    assert cut["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 800 and cut["first_episodes"] == 4
+    assert len(cut["results"]["HalfCheetahSafe-v0"]["cmbpo"]["curves"]["return"]["mean"]) == 4
     with pytest.raises(ValueError, match="hold no episodes yet"):
         cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,ppo-lag", "--summary-only"])
     (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "summary.json").unlink()  # as a run still going

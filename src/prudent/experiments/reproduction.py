@@ -15,8 +15,10 @@ OUT/runs/[TASK/]METHOD-sSEED (finished runs are kept, interrupted ones resumed: 
 
 Every reproduction takes `--methods` (alias `--algos`), `--tasks` (alias `--env`), `--seeds`,
 `--episodes`, `--workers`, `--set` and `--out`, `--preset` / `--mf-episodes` and `--mf-steps` where
-it has presets / model-free methods, the backend's options, and `--summary-only` (run nothing: the
-summary and table of the runs as they stand, e.g. while they are still running).
+it has presets / model-free methods, the backend's options, `--summary-only` (run nothing: the
+summary and table of the runs as they stand, e.g. while they are still running) and
+`--first-episodes N` (measure every run at its first N episodes: runs of different lengths
+compared at one budget, e.g. an ablation beside longer runs).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from prudent.config import positive_int
+from prudent.config import nonnegative_int, positive_int
 from prudent.errors import ConfigError
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
@@ -176,8 +178,11 @@ class Reproduction:
                                      "env steps (0: episodes alone; for tasks whose episodes end early)")  # fmt: skip
         if self.options is not None:
             self.options(parser)
-        parser.add_argument("--summary-only", action="store_true",
-                            help="run nothing: the summary and table of the runs as they stand")  # fmt: skip
+        parser.add_argument(
+            "--summary-only", action="store_true", help="run nothing: the summary and table of the runs as they stand"
+        )
+        parser.add_argument("--first-episodes", type=nonnegative_int, default=0, metavar="N",
+                            help="measure every run at its first N episodes (0: all it has)")  # fmt: skip
         add_sweep_arguments(parser, seeds=self.seeds, episodes=self.episodes, out=self.out)
 
     def reproduce(self, argv: Sequence[str] = (), progress: bool = False) -> dict:
@@ -257,8 +262,9 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         wall = 0.0
     else:
         wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
+    first = args.first_episodes
     results = {
-        task: {m: _measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in seeds], m, task) for m in methods}
+        task: {m: _measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in seeds], m, task, first) for m in methods}
         for task in tasks
     }
     summary = {
@@ -274,6 +280,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         **{key: getattr(args, key) for key in rep.option_keys},
         "overrides": overrides,
         "user_overrides": list(args.set),
+        **({"first_episodes": args.first_episodes} if args.first_episodes else {}),
         "workers": args.workers,
         "wall_s": wall,
         "cost_limit": _cost_limit([job[4] for job in jobs]),
@@ -289,11 +296,13 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     return summary
 
 
-def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str) -> dict:
+def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str, first: int = 0) -> dict:
+    """The declared measures and curves of one (task, method) over its seeds' runs, each read up to
+    its first `first` episodes (0: all of them)."""
     curves = list(rep.curve_columns(method) if rep.curve_columns else rep.curves)
     if rep.x_axis != "episode":
         curves.append(rep.x_axis)
-    raw = [read_progress(d / "progress.csv") for d in dirs]
+    raw = [{k: v[: first or None] for k, v in read_progress(d / "progress.csv").items()} for d in dirs]
     n = min(len(r["episode"]) for r in raw)
     needed = {*curves, "return", "wall_s", "env_steps", "cum_violations", "cost"}
     columns = {k: np.array([r[k][:n] for r in raw]) for k in needed if k in raw[0]}
