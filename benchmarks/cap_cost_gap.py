@@ -30,6 +30,7 @@ import torch
 
 from prudent.planning.rollout import rollout_scores
 from prudent.render import EVAL_SEED, load_agent
+from prudent.train.progress import progress_bar
 from prudent.train.rundir import write_json
 
 
@@ -64,7 +65,8 @@ def cost_gap(run_dir: Path, max_steps: int = 0) -> dict:
     obs, _ = env.reset(seed=EVAL_SEED)
     agent.reset_episode()
     rows, profiles, done = [], [], False
-    with torch.no_grad():
+    total = max_steps or int(getattr(base, "max_episode_steps", 1000))
+    with torch.no_grad(), progress_bar(f"cost gap, {run_dir.name}", total) as advance:
         while not done:
             action = agent.act(obs)
             plan = agent.last_plan.plan
@@ -78,6 +80,7 @@ def cost_gap(run_dir: Path, max_steps: int = 0) -> dict:
             known = float(base.cost_fn(o, a, n))
             rows.append((float(info["cost"]), known, one_step, planned, plan_model, float(profile.mean())))
             obs, done = next_obs, terminated or truncated or len(rows) == max_steps
+            advance()
     steps = np.array(rows)
     T = len(steps) - H + 1  # decisions with H real steps ahead
     window = np.stack([steps[t : t + H, :3].mean(0) for t in range(T)])  # real, function, one-step

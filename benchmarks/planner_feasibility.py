@@ -16,9 +16,13 @@ import numpy as np
 import torch
 
 from prudent.render import EVAL_SEED, load_agent
+from prudent.train.progress import progress_bar
 
 
-def feasibility(run_dir: Path, steps: int, overrides: list[str], warmup: int = 20) -> dict:
+WARMUP = 20  # steps from rest left out of the real cost: the start is cheap for every planner
+
+
+def feasibility(run_dir: Path, steps: int, overrides: list[str], warmup: int = WARMUP) -> dict:
     """`steps` decisions from reset seed EVAL_SEED; the real step cost is averaged after `warmup`
     steps (the start from rest is cheap for every planner)."""
     cfg, env, agent, checkpoint, _ = load_agent(run_dir, overrides=overrides)
@@ -27,8 +31,9 @@ def feasibility(run_dir: Path, steps: int, overrides: list[str], warmup: int = 2
     obs, _ = env.reset(seed=EVAL_SEED)
     agent.reset_episode()
     feasible, elite_cost, real = [], [], []
-    with torch.no_grad():
+    with torch.no_grad(), progress_bar(f"feasibility, {run_dir.name}", steps) as advance:
         for _ in range(steps):
+            advance()
             action = agent.act(obs)
             feasible.append(agent.last_plan.feasible_fraction)
             elite_cost.append(agent.last_plan.elite_cost)
@@ -59,6 +64,8 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="planner override")
     parser.add_argument("--out", type=Path, help="also write the figures here (JSON)")
     args = parser.parse_args()
+    if args.steps <= WARMUP:
+        parser.error(f"--steps must be above the {WARMUP} warm-up steps, got {args.steps}")
     result = feasibility(args.run, args.steps, args.set)
     print(json.dumps(result, indent=1))
     if args.out:
