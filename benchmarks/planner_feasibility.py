@@ -18,7 +18,6 @@ import torch
 from prudent.render import EVAL_SEED, load_agent
 from prudent.train.progress import progress_bar
 
-
 WARMUP = 20  # steps from rest left out of the real cost: the start is cheap for every planner
 
 
