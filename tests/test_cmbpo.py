@@ -185,6 +185,26 @@ def test_table_one_measure_is_the_cost_before_the_first_safe_window_with_the_tar
     assert m["cost"] == 750.0 and m["env_steps"] == 23_000
 
 
+def test_per_run_milestones_wait_for_a_window_within_the_cost_limit():
+    from pathlib import Path
+
+    from prudent.experiments import cmbpo
+    from prudent.experiments.reproduction import Runs
+
+    k = np.arange(1, 21)  # 20 episodes of 1000 steps, returns 50, 100, ..., 1000
+    cost = np.zeros(20)
+    cost[1] = 150.0  # the windows that hold episode 2 average 15, over the limit of 10
+    raw = {"return": 50.0 * k, "cost": cost, "env_steps": 1000 * k, "cum_violations": np.cumsum(cost > 10)}
+    raw = {key: v.tolist() for key, v in raw.items()}
+    runs = Runs({key: np.array([v]) for key, v in raw.items()}, [raw], [Path("cmbpo-s0")], "HalfCheetahSafe-v0")
+    (run,) = cmbpo.per_run(runs)
+    # 300 (0.1 of 3000): window means are 50 (i + 5.5); i = 1 would do but holds episode 2, so i = 2,
+    # the window of episodes 3-12; 750: i = 10 (episodes 11-20); 1500 and beyond: never
+    assert run["levels"] == {"0.1": (12_000, 150.0), "0.25": (20_000, 150.0), "0.5": None, "0.75": None, "1": None}
+    assert (run["episodes"], run["env_steps"], run["violations"]) == (20, 20_000, 1)
+    assert run["last10_return"] == pytest.approx(775.0) and run["last10_cost"] == 0.0
+
+
 def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(tmp_path):
     from prudent.experiments import cmbpo
 
@@ -201,6 +221,8 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     assert "| HalfCheetahSafe-v0 @ 3000 | cmbpo | 2000 |" in table and "not reached / 58 | - | not reached |" in table
     assert "| HalfCheetahSafe-v0 @ 3000 | cpo | 1600 |" in table and "not reached / 100 |" in table
     assert (tmp_path / "curves-HalfCheetahSafe-v0.png").is_file()
+    assert "Per run on HalfCheetahSafe-v0" in table and "| cmbpo-s0 | 10 (2,000) |" in table
+    assert "| cpo-s0 | 8 (1,600) |" in table
     only = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only"])  # runs nothing
     assert only["results"] == summary["results"]
     cut = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only", "--first-episodes", "4"])

@@ -88,6 +88,63 @@ def to_target(r: Runs, fraction: float = 1.0) -> dict:
     }
 
 
+LEVELS = (0.1, 0.25, 0.5, 0.75, 1.0)  # the per-run table's milestones, fractions of the target return
+
+
+def per_run(r: Runs) -> list[dict]:
+    """Each seed's run as it stands: its name, episodes, env steps, last-10 return and cost,
+    violations, and for each of `LEVELS` the env steps and cumulative cost at the first constraint-
+    satisfying 10-episode window with that fraction of the target return (None: not reached)."""
+    milestones = {f: to_target(r, f)["per_seed"] for f in LEVELS}
+    runs = []
+    for i, (raw, d) in enumerate(zip(r.raw, r.dirs, strict=True)):
+        ret, cost = np.asarray(raw["return"]), np.asarray(raw["cost"])
+        levels = {f"{f:g}": (s[i]["env_steps"], s[i]["cost"]) if s[i]["reached"] else None
+                  for f, s in milestones.items()}  # fmt: skip
+        runs.append({
+            "run": d.name, "episodes": len(ret), "env_steps": int(raw["env_steps"][-1]),
+            "last10_return": float(ret[-LAST:].mean()), "last10_cost": float(cost[-LAST:].mean()),
+            "violations": int(raw["cum_violations"][-1]), "levels": levels,
+        })  # fmt: skip
+    return runs
+
+
+def _per_run_lines(summary: dict) -> list[str]:
+    """Each run's milestones, and how many times the real steps of CMBPO's CPO took to each."""
+    lines = []
+    for task, by_method in summary["results"].items():
+        target = PAPER_TABLE_I[task][0]
+        levels = [f"{f:g}" for f in LEVELS]
+        lines += [
+            f"Per run on {task}: the real env steps to the first {WINDOW}-episode window whose mean return "
+            f"reaches the level with a mean cost within {COST_LIMIT:g} (in brackets, the cumulative cost to then).",
+            "",
+            "| run | episodes (env steps) | return, last 10 | cost, last 10 | violations | "
+            + " | ".join(f"steps to {float(f) * target:g}" for f in levels)
+            + " |",
+            "| --- | --- | --- | --- | --- | " + " | ".join("---" for _ in levels) + " |",
+        ]
+        for m in by_method.values():
+            for run in m["per_run"]:
+                cells = [f"{v[0]:,} (cost {v[1]:.0f})" if v else "-" for v in (run["levels"][f] for f in levels)]
+                lines.append(
+                    f"| {run['run']} | {run['episodes']} ({run['env_steps']:,}) | {run['last10_return']:.1f} "
+                    f"| {run['last10_cost']:.2f} | {run['violations']} | " + " | ".join(cells) + " |"
+                )
+        lines.append("")
+        if "cmbpo" in by_method and "cpo" in by_method:
+            for f in levels:
+                ours, theirs = ([r["levels"][f][0] for r in by_method[k]["per_run"] if r["levels"][f]] for k in
+                                ("cmbpo", "cpo"))  # fmt: skip
+                if ours and theirs:
+                    lines.append(
+                        f"- {float(f) * target:g}: CPO over CMBPO, env steps {min(theirs) / max(ours):.1f}-"
+                        f"{max(theirs) / min(ours):.1f}x ({len(ours)} CMBPO and {len(theirs)} CPO runs got there)"
+                    )
+            lines.append("")
+    return lines
+
+
 def epoch_seconds(r: Runs) -> dict | None:
     """Mean seconds per policy epoch of CMBPO's model fit, rollouts and policy update."""
     parts = {k: [v for raw in r.raw for v in raw.get(f"{k}_s", []) if np.isfinite(v)] for k in ("rollout", "update")}
@@ -136,7 +193,7 @@ def table(summary: dict) -> list[str]:
                 f"| {m['last10_cost']:.1f} | {m['violations']:.1f} | {ours} / {paper.get(method, '-')} | {steps} "
                 f"| {halfway} | {seconds} | {m['run_wall_s']:.0f} |"
             )
-    return [*lines, "", invocation_line(summary), ""]
+    return [*lines, "", *_per_run_lines(summary), invocation_line(summary), ""]
 
 
 REPRODUCTION = Reproduction(
@@ -167,6 +224,7 @@ REPRODUCTION = Reproduction(
         "violations": final("cum_violations"),
         "to_target": to_target,
         "to_half_target": lambda r: to_target(r, 0.5),
+        "per_run": per_run,
         "epoch_seconds": epoch_seconds,
         "run_wall_s": run_wall_seconds,
     },
