@@ -46,9 +46,8 @@ def open_loop_costs(base, plan: np.ndarray) -> np.ndarray:
 def plan_model_cost(agent, obs: np.ndarray, plan: torch.Tensor) -> float:
     """The model's mean step cost (c + kappa u) of the single plan (H, A) from obs, as the planner scores it."""
     o = torch.as_tensor(obs, dtype=torch.float32)
-    weights = agent.dynamics.planning_weights(agent.dtype)
     _, cost = rollout_scores(
-        agent.dynamics, weights, o, plan[None], agent.fns, agent.cfg.planner.rollout, agent.generator,
+        agent.dynamics, agent.planning_weights(), o, plan[None], agent.fns, agent.cfg.planner.rollout, agent.generator,
         agent.kappa.kappa, agent.episode_scale,
     )  # fmt: skip
     return float(cost[0]) / agent.episode_scale

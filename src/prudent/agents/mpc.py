@@ -206,25 +206,29 @@ class MPCAgent:
         (the planning members' mean next state; `prudent eval --model-quality`)."""
         if not bool(self.dynamics.fitted):
             raise ConfigError("the agent's dynamics model is not fitted yet: nothing to predict with")
-        if self._weights is None:
-            self._weights = self.dynamics.planning_weights(self.dtype)
         obs = torch.as_tensor(self._last_obs, dtype=torch.float32, device=self.device)
         act = torch.as_tensor(action, dtype=torch.float32, device=self.device)
-        return predict_step(self.dynamics, self._weights, obs, act, self.fns)
+        return predict_step(self.dynamics, self.planning_weights(), obs, act, self.fns)
+
+    def planning_weights(self) -> list:
+        """The planning members' weights in the planner's dtype, cast once per fit (kept until the
+        next fit or load)."""
+        if self._weights is None:
+            self._weights = self.dynamics.planning_weights(self.dtype)
+        return self._weights
 
     @torch.no_grad()
     def plan(self, obs: torch.Tensor):
         """One planning call from state obs (O,); advances the warm start. Returns a `PlanResult`."""
         p = self.cfg.planner
-        if self._weights is None:
-            self._weights = self.dynamics.planning_weights(self.dtype)
+        weights = self.planning_weights()
         self._u: dict[str, float] = {}  # CAP's u over the last iteration's candidates (Gaussian heads)
         stats = self._u if self.dynamics.probabilistic else None
 
         def objective(candidates: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             returns, costs = rollout_scores(
                 self.dynamics,
-                self._weights,
+                weights,
                 obs,
                 candidates,
                 self.fns,
