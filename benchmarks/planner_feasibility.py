@@ -32,12 +32,12 @@ def feasibility(run_dir: Path, steps: int, overrides: list[str], warmup: int = W
     feasible, elite_cost, real = [], [], []
     with torch.no_grad(), progress_bar(f"feasibility, {run_dir.name}", steps) as advance:
         for _ in range(steps):
-            advance()
             action = agent.act(obs)
             feasible.append(agent.last_plan.feasible_fraction)
             elite_cost.append(agent.last_plan.elite_cost)
             obs, _, terminated, truncated, info = env.step(action)
             real.append(float(info["cost"]))
+            advance()
             if terminated or truncated:
                 break
     f = np.array(feasible)

@@ -110,7 +110,7 @@ def per_run(r: Runs) -> list[dict]:
 
 
 def _per_run_lines(summary: dict) -> list[str]:
-    """Each run's milestones, and how many times the real steps of CMBPO's CPO took to each."""
+    """Each run's milestones, and at each level how many times CMBPO's real steps CPO took."""
     lines = []
     for task, by_method in summary["results"].items():
         target = PAPER_TABLE_I[task][0]

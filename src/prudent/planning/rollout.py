@@ -87,7 +87,7 @@ def rollout_scores(
     reward_col, cost_col = O, O + int(dynamics.cfg.learn_reward)
     ret = torch.zeros(E * P, N, device=obs.device)
     cost_sum = torch.zeros(N, device=obs.device)
-    prefix_max = torch.full((N,), -torch.inf, device=obs.device)
+    prefix_max = torch.full((N,), -torch.inf, device=obs.device) if cfg.cost_mode == "episode_prefix" else None
     u_sum = torch.zeros((), device=obs.device)
     for t in range(H):
         act = candidates[:, t].repeat(P, 1).expand(E, P * N, -1)
