@@ -18,7 +18,9 @@ Every reproduction takes `--methods` (alias `--algos`), `--tasks` (alias `--env`
 it has presets / model-free methods, the backend's options, `--summary-only` (run nothing: the
 summary and table of the runs as they stand, e.g. while they are still running) and
 `--first-episodes N` (measure every run at its first N episodes: runs of different lengths
-compared at one budget, e.g. an ablation beside longer runs).
+compared at one budget, e.g. an ablation beside longer runs) and `--first-steps N` (the same cut
+by real env steps: each run up to the episode that reaches N, as `max_env_steps` ends a run; for
+tasks whose episodes end early).
 """
 
 from __future__ import annotations
@@ -183,6 +185,8 @@ class Reproduction:
         )
         parser.add_argument("--first-episodes", type=nonnegative_int, default=0, metavar="N",
                             help="measure every run at its first N episodes (0: all it has)")  # fmt: skip
+        parser.add_argument("--first-steps", type=nonnegative_int, default=0, metavar="N",
+                            help="measure every run up to the episode that reaches N env steps (0: all it has)")  # fmt: skip
         add_sweep_arguments(parser, seeds=self.seeds, episodes=self.episodes, out=self.out)
 
     def reproduce(self, argv: Sequence[str] = (), progress: bool = False) -> dict:
@@ -262,9 +266,9 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         wall = 0.0
     else:
         wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
-    first = args.first_episodes
+    cut = Cut(args.first_episodes, args.first_steps)
     results = {
-        task: {m: _measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in seeds], m, task, first) for m in methods}
+        task: {m: _measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in seeds], m, task, cut) for m in methods}
         for task in tasks
     }
     summary = {
@@ -281,6 +285,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         "overrides": overrides,
         "user_overrides": list(args.set),
         **({"first_episodes": args.first_episodes} if args.first_episodes else {}),
+        **({"first_steps": args.first_steps} if args.first_steps else {}),
         "workers": args.workers,
         "wall_s": wall,
         "cost_limit": _cost_limit([job[4] for job in jobs]),
@@ -296,13 +301,38 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     return summary
 
 
-def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str, first: int = 0) -> dict:
+@dataclass(frozen=True)
+class Cut:
+    """Where each run is read to: its first `episodes` episodes, and up to the episode that reaches
+    `steps` env steps (0: no cut of that kind; with both, the shorter)."""
+
+    episodes: int = 0
+    steps: int = 0
+
+    def length(self, progress: Mapping[str, Sequence[float]]) -> int:
+        """How many of the run's logged episodes the cut keeps."""
+        n = len(progress["episode"])
+        if self.episodes:
+            n = min(n, self.episodes)
+        if self.steps:
+            if "env_steps" not in progress:
+                raise ConfigError("--first-steps: these runs log no env_steps column; use --first-episodes")
+            reached = np.flatnonzero(np.asarray(progress["env_steps"][:n]) >= self.steps)
+            n = int(reached[0]) + 1 if reached.size else n
+        return n
+
+
+def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str, cut: Cut = Cut()) -> dict:
     """The declared measures and curves of one (task, method) over its seeds' runs, each read up to
-    its first `first` episodes (0: all of them)."""
+    `cut` (all of it by default)."""
     curves = list(rep.curve_columns(method) if rep.curve_columns else rep.curves)
     if rep.x_axis != "episode":
         curves.append(rep.x_axis)
-    raw = [{k: v[: first or None] for k, v in read_progress(d / "progress.csv").items()} for d in dirs]
+    raw = []
+    for d in dirs:
+        progress = read_progress(d / "progress.csv")
+        keep = cut.length(progress)
+        raw.append({k: v[:keep] for k, v in progress.items()})
     n = min(len(r["episode"]) for r in raw)
     needed = {*curves, "return", "wall_s", "env_steps", "cum_violations", "cost"}
     columns = {k: np.array([r[k][:n] for r in raw]) for k in needed if k in raw[0]}
