@@ -186,7 +186,7 @@ class Reproduction:
         parser.add_argument("--first-episodes", type=nonnegative_int, default=0, metavar="N",
                             help="measure every run at its first N episodes (0: all it has)")  # fmt: skip
         parser.add_argument("--first-steps", type=nonnegative_int, default=0, metavar="N",
-                            help="measure every run up to the episode that reaches N env steps (0: all it has)")  # fmt: skip
+                            help="measure every run up to the episode that reaches N env steps (0: all)")  # fmt: skip
         add_sweep_arguments(parser, seeds=self.seeds, episodes=self.episodes, out=self.out)
 
     def reproduce(self, argv: Sequence[str] = (), progress: bool = False) -> dict:
