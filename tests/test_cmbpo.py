@@ -233,9 +233,8 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     assert steps["results"]["HalfCheetahSafe-v0"]["cmbpo"]["env_steps"] == 600  # up to the episode that reaches 500
     assert steps["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 600 and steps["first_steps"] == 500
     both = ["--summary-only", "--first-steps", "1000", "--first-episodes", "2"]  # the shorter cut wins
-    assert cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", *both])["results"]["HalfCheetahSafe-v0"]["cpo"][
-        "env_steps"
-    ] == 400
+    shorter = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", *both])["results"]["HalfCheetahSafe-v0"]
+    assert shorter["cpo"]["env_steps"] == 400
     with pytest.raises(ValueError, match="hold no episodes yet"):
         cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,ppo-lag", "--summary-only"])
     (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "summary.json").unlink()  # as a run still going
