@@ -113,7 +113,7 @@ def test_the_mpc_agent_never_plans_on_a_non_finite_model(tmp_path):
     assert np.isfinite(agent.act(obs)).all()
     with torch.no_grad():
         agent.dynamics.net.layers[0].bias[1, 0, 0] = float("inf")
-    agent._weights = None  # as after a refit
+    # no refit: the in-place write alone must reach the planner (the cast weights are not stale)
     with pytest.raises(NonFiniteError, match=r"member\(s\) \[1\]"):
         agent.act(obs)
 

@@ -106,6 +106,34 @@ def test_bfloat16_predictions_agree_with_float32(gaussian_model):
     assert float((m16 - m32).abs().max()) < 0.03  # bfloat16 keeps 8 bits of mantissa
 
 
+def test_planning_weights_are_cast_once_and_follow_every_change_of_the_model():
+    m = EnsembleDynamics(1, 1, DynamicsConfig(members=3, elites=2, hidden=(8,)))
+    m.fit(*sine_data(60), max_epochs=2)
+    first = m.planning_weights(torch.bfloat16)
+    assert m.planning_weights(torch.bfloat16) is first  # cast once, kept
+    assert m.planning_weights(torch.float32) is not first  # one cast per dtype
+
+    def elite_bias(w):
+        return w[-1][1][:, 0, 0].float()
+
+    with torch.no_grad():
+        m.net.layers[-1].bias[m.elite_idx[0], 0, 0] += 1.0  # an in-place write, no fit
+    moved = m.planning_weights(torch.bfloat16)
+    assert moved is not first and float(elite_bias(moved)[0] - elite_bias(first)[0]) == pytest.approx(1.0, abs=0.01)
+    m.elite_idx.copy_(m.elite_idx.flip(0))  # other elites, same weights
+    assert torch.equal(elite_bias(m.planning_weights(torch.bfloat16)), elite_bias(moved).flip(0))
+    other = EnsembleDynamics(1, 1, m.cfg, seed=7)
+    m.load_state_dict(other.state_dict())  # a load replaces every value in place
+    assert torch.equal(m.planning_weights()[0][0], other.planning_weights()[0][0])
+    before = m.planning_weights()
+    m.fit(*sine_data(60, seed=1), max_epochs=1)
+    assert not torch.equal(m.planning_weights()[0][0], before[0][0])  # a refit is seen
+    with torch.no_grad():
+        m.net.layers[0].weight[m.elite_idx[1], 0, 0] = float("nan")
+    with pytest.raises(NonFiniteError, match="before planning"):  # never a stale finite copy
+        m.planning_weights()
+
+
 def test_bfloat16_fit_learns_the_function_on_float32_weights(gaussian_model):
     m = fitted("gaussian", fit_dtype="bfloat16")
     assert all(p.dtype == torch.float32 for p in m.parameters())

@@ -195,7 +195,6 @@ class CMBPOAgent:
         self.new_real = 0
         self._metrics: dict[str, float] = {}
         self._last_obs: np.ndarray | None = None
-        self._predict_weights: list | None = None  # the elites' weights for predict_step, until the next fit
 
     # ----- acting -----------------------------------------------------------------------------
     def sample_actions(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.distributions.Normal]:
@@ -223,9 +222,7 @@ class CMBPOAgent:
         obs = torch.as_tensor(self._last_obs, dtype=torch.float32)
         act = torch.as_tensor(action, dtype=torch.float32)
         fns = RolloutFunctions(None, KnownCost(self.cost_fn))
-        if self._predict_weights is None:
-            self._predict_weights = self.dynamics.planning_weights()
-        return predict_step(self.dynamics, self._predict_weights, obs, act, fns)
+        return predict_step(self.dynamics, self.dynamics.planning_weights(), obs, act, fns)
 
     def observe(self, obs, action, reward: float, cost: float, next_obs, terminated: bool, info=None) -> None:
         raw, mean, std = self._last
@@ -291,7 +288,7 @@ class CMBPOAgent:
         a = self.archive
         data = [torch.as_tensor(a[k]) for k in ("obs", "act", "next_obs", "reward")]
         metrics = self.dynamics.fit(*data, max_epochs=self.cfg.first_fit_epochs if first else None)
-        self.new_real, self._predict_weights = 0, None
+        self.new_real = 0
         if first:
             starts = self._uniform_starts(self.cfg.calibration_starts)
             h0 = self.cfg.initial_horizon
@@ -432,7 +429,6 @@ class CMBPOAgent:
         self.generator.set_state(state["generator"])
         self.dynamics.load_state_dict(state["dynamics"])
         self.dynamics.generator.set_state(state["dynamics_generator"])
-        self._predict_weights = None
         self.archive.load_state_dict(state["archive"])
         self.segment = list(state["segment"])
         self.epoch, self.quota, self.new_real = int(state["epoch"]), int(state["quota"]), int(state["new_real"])

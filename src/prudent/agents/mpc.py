@@ -168,7 +168,6 @@ class MPCAgent:
         self.rule = self._rule()
         self.buffer: dict[str, list[np.ndarray]] = {k: [] for k in ("obs", "act", "next_obs", "reward", "cost")}
         self.episodes = 0
-        self._weights = None
         self._plan_seconds: list[float] = []
         self._plan_stats: list[tuple[float, float, float, int, float]] = []
         self._u: dict[str, float] = {}
@@ -211,11 +210,8 @@ class MPCAgent:
         return predict_step(self.dynamics, self.planning_weights(), obs, act, self.fns)
 
     def planning_weights(self) -> list:
-        """The planning members' weights in the planner's dtype, cast once per fit (kept until the
-        next fit or load)."""
-        if self._weights is None:
-            self._weights = self.dynamics.planning_weights(self.dtype)
-        return self._weights
+        """The planning members' weights in the planner's dtype (cast once per fit, by the model)."""
+        return self.dynamics.planning_weights(self.dtype)
 
     @torch.no_grad()
     def plan(self, obs: torch.Tensor):
@@ -362,7 +358,6 @@ class MPCAgent:
             self.lightgbm.safe = self.lightgbm.unsafe = None
             self.lightgbm.add(d["next_obs"].numpy(), d["cost"].numpy())
             metrics.update(self.lightgbm.fit())
-        self._weights = None
         return metrics
 
     # ----- checkpoints ------------------------------------------------------------------------
@@ -389,4 +384,3 @@ class MPCAgent:
         if self.lightgbm is not None and state["lightgbm"] is not None:
             self.lightgbm.model, rng_state = state["lightgbm"]
             self.lightgbm.rng.bit_generator.state = rng_state
-        self._weights = None

@@ -92,6 +92,7 @@ class EnsembleDynamics(nn.Module):
         self.target_norm = Normalizer(self.target_dim)
         self.register_buffer("elite_idx", torch.arange(cfg.elites))
         self.register_buffer("fitted", torch.tensor(False))
+        self._planning_cache: dict[tuple[torch.dtype, bool], tuple[tuple, list]] = {}  # planning_weights
 
     # ----- prediction -------------------------------------------------------------------------
     def _heads(self, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -132,13 +133,28 @@ class EnsembleDynamics(nn.Module):
 
     def planning_weights(self, dtype: torch.dtype = torch.float32, elites_only: bool = True) -> list:
         """Detached weights of the elite members (or all) in `dtype`, for `predict(weights=...)`;
-        a model with non-finite weights is refused (`NonFiniteError`)."""
+        a model with non-finite weights is refused (`NonFiniteError`).
+
+        Cast once and kept until any parameter or the elite index changes (a fit's steps, a load,
+        any in-place write: each bumps the tensor's version counter, which the cache compares)."""
+        key = (dtype, elites_only)
+        stamp = self._weights_stamp()
+        cached = self._planning_cache.get(key)
+        if cached is not None and cached[0] == stamp:
+            return cached[1]
         self.check_finite("before planning")
         weights = self.net.cast_weights(dtype)
         if elites_only:
             idx = self.elite_idx
             weights = [(w[idx], b[idx]) for w, b in weights]
+        self._planning_cache[key] = (stamp, weights)
         return weights
+
+    def _weights_stamp(self) -> tuple[tuple[int, int], ...]:
+        """(storage, version) of every parameter and the elite index: equal iff none was replaced or
+        written since."""
+        tensors = [*self.parameters(), self.elite_idx]
+        return tuple((t.data_ptr(), t._version) for t in tensors)
 
     # ----- training ---------------------------------------------------------------------------
     def _loss(self, mean: torch.Tensor, logvar: torch.Tensor | None, target: torch.Tensor) -> torch.Tensor:

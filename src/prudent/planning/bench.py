@@ -158,7 +158,7 @@ def precision_agreement(states: int = 20, seed: int = 0) -> dict:
     for i in picks:
         results = {}
         for dtype in (torch.float32, torch.bfloat16):
-            agent.dtype, agent._weights = dtype, None
+            agent.dtype = dtype
             agent.generator.manual_seed(1000 + int(i))
             agent.warm.reset()
             results[dtype] = agent.plan(torch.as_tensor(recorded[i]))
