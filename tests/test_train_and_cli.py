@@ -81,6 +81,37 @@ def test_a_step_budget_ends_the_run_at_the_episode_that_reaches_it(tmp_path):
     assert ours["return"] == theirs["return"] and ours["env_steps"] == theirs["env_steps"]
 
 
+def test_the_progress_bar_counts_env_steps_under_a_step_budget(tmp_path, monkeypatch):
+    from contextlib import contextmanager
+
+    import prudent.train.loop as loop
+
+    bars = []
+
+    @contextmanager
+    def recording_bar(description, total, completed=0, enabled=True):
+        bar = {"description": description, "total": total, "completed": completed, "status": ""}
+        bars.append(bar)
+
+        def advance(n=1, status=""):
+            bar["completed"] += n
+            bar["status"] = status
+
+        yield advance
+
+    monkeypatch.setattr(loop, "progress_bar", recording_bar)
+    budget = [*OVERRIDES, "episodes=10", "max_env_steps=120"]  # 50-step episodes: ends after episode 3
+    train(tmp_path / "steps", *resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=budget), progress=False)
+    steps = bars[-1]
+    assert (steps["total"], steps["completed"]) == (120, 150) and "(env steps)" in steps["description"]
+    assert steps["status"].startswith("episode 3 ")
+    more = [*OVERRIDES, "episodes=10", "max_env_steps=200"]  # a resume starts the bar at the steps done
+    train(tmp_path / "steps", *resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=more), resume=True)
+    assert bars[-1]["total"] == 200 and bars[-1]["completed"] == 150 + 50
+    train(tmp_path / "eps", *resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=2"]))
+    assert (bars[-1]["total"], bars[-1]["completed"]) == (2, 2) and bars[-1]["status"].startswith("return ")
+
+
 def test_sweep_keeps_an_interrupted_run_that_holds_the_episodes_asked_for(tmp_path):
     run = tmp_path / "run"
     train_job(("Gridworld8x8-v0", "tabular-cap", 0, 4, run, OVERRIDES))

@@ -356,7 +356,10 @@ def train(
                     if pretrain:
                         write_json(run_dir / "pretrain.json", pretrain)
                 checkpoint()  # episode 0: a resume never repeats the pretraining
-            with progress_bar(f"{cfg.algo} on {cfg.env}", cfg.episodes, state.episode, progress) as advance:
+            by_steps = cfg.max_env_steps > 0  # a step budget: the bar counts env steps, the status episodes
+            total, done = (cfg.max_env_steps, state.env_steps) if by_steps else (cfg.episodes, state.episode)
+            unit = " (env steps)" if by_steps else ""
+            with progress_bar(f"{cfg.algo} on {cfg.env}{unit}", total, min(done, total), progress) as advance:
                 episodes = _episodes(env, agent, cfg, state.episode, discount)
                 start = time.perf_counter()
                 while state.episode < cfg.episodes and not budget_spent(cfg, state.env_steps):
@@ -387,7 +390,11 @@ def train(
                     last = state.episode == cfg.episodes or budget_spent(cfg, state.env_steps)
                     if state.episode % cfg.checkpoint_every == 0 or last:
                         checkpoint()
-                    advance(1, f"return {ret:.3g}  cost {cost:.3g}  violations {state.cum_violations}")
+                    line = f"return {ret:.3g}  cost {cost:.3g}  violations {state.cum_violations}"
+                    if by_steps:
+                        advance(length, f"episode {state.episode}  {line}")
+                    else:
+                        advance(1, line)
                 episodes.close()
         status = "finished"
     except KeyboardInterrupt:
