@@ -39,7 +39,7 @@ import numpy as np
 import torch
 
 from prudent.agents.base import EpisodeStats
-from prudent.agents.onpolicy.agent import fit_values
+from prudent.agents.onpolicy.agent import actor_critic_state, fit_values, load_actor_critic_state
 from prudent.agents.onpolicy.core import GaussianPolicy, RunningNormalizer, ValueNet, gae, log_prob
 from prudent.agents.onpolicy.cpo import CPOConfig, cpo_update
 from prudent.config import param
@@ -403,12 +403,7 @@ class CMBPOAgent:
     # ----- checkpoints ------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         return {
-            "policy": self.policy.state_dict(),
-            "value": self.value.state_dict(),
-            "cost_value": self.cost_value.state_dict(),
-            "value_opt": self.value_opt.state_dict(),
-            "obs_norm": self.obs_norm.state_dict(),
-            "generator": self.generator.get_state(),
+            **actor_critic_state(self),
             "dynamics": self.dynamics.state_dict(),
             "dynamics_generator": self.dynamics.generator.get_state(),
             "archive": self.archive.state_dict(),
@@ -417,20 +412,13 @@ class CMBPOAgent:
             "quota": self.quota,
             "limits": dict(self.limits),
             "new_real": self.new_real,
-            "torch_rng": torch.get_rng_state(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.policy.load_state_dict(state["policy"])
-        self.value.load_state_dict(state["value"])
-        self.cost_value.load_state_dict(state["cost_value"])
-        self.value_opt.load_state_dict(state["value_opt"])
-        self.obs_norm.load_state_dict(state["obs_norm"])
-        self.generator.set_state(state["generator"])
+        load_actor_critic_state(self, state)
         self.dynamics.load_state_dict(state["dynamics"])
         self.dynamics.generator.set_state(state["dynamics_generator"])
         self.archive.load_state_dict(state["archive"])
         self.segment = list(state["segment"])
         self.epoch, self.quota, self.new_real = int(state["epoch"]), int(state["quota"]), int(state["new_real"])
         self.limits = dict(state["limits"])
-        torch.set_rng_state(state["torch_rng"])

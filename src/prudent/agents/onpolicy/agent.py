@@ -31,6 +31,24 @@ from prudent.agents.onpolicy.core import (
 from prudent.device import set_threads
 from prudent.errors import ConfigError
 
+ACTOR_CRITIC = ("policy", "value", "cost_value", "value_opt", "obs_norm")  # the parts every CPO-family agent has
+
+
+def actor_critic_state(agent: Any) -> dict[str, Any]:
+    """The checkpoint of an agent's policy, value functions, value optimiser, observation
+    normaliser and random streams (its own generator and torch's), shared by the on-policy agents
+    and CMBPO."""
+    state = {name: getattr(agent, name).state_dict() for name in ACTOR_CRITIC}
+    return {**state, "generator": agent.generator.get_state(), "torch_rng": torch.get_rng_state()}
+
+
+def load_actor_critic_state(agent: Any, state: dict[str, Any]) -> None:
+    """Restore what `actor_critic_state` saved."""
+    for name in ACTOR_CRITIC:
+        getattr(agent, name).load_state_dict(state[name])
+    agent.generator.set_state(state["generator"])
+    torch.set_rng_state(state["torch_rng"])
+
 
 def fit_values(agent, obs: torch.Tensor, ret: torch.Tensor, cret: torch.Tensor) -> dict[str, float]:
     """Regress `agent.value` on the return targets and `agent.cost_value` on the cost targets (B,)
@@ -205,28 +223,16 @@ class OnPolicyAgent:
         """Networks, optimisers, normaliser, generators and algorithm state; a batch in progress is
         not saved (a resumed run starts a fresh batch)."""
         return {
-            "policy": self.policy.state_dict(),
-            "value": self.value.state_dict(),
-            "cost_value": self.cost_value.state_dict(),
-            "value_opt": self.value_opt.state_dict(),
+            **actor_critic_state(self),
             "policy_opt": None if self.policy_opt is None else self.policy_opt.state_dict(),
-            "obs_norm": self.obs_norm.state_dict(),
-            "generator": self.generator.get_state(),
             "extra": dict(self.extra),
             "updates": self.updates,
-            "torch_rng": torch.get_rng_state(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.policy.load_state_dict(state["policy"])
-        self.value.load_state_dict(state["value"])
-        self.cost_value.load_state_dict(state["cost_value"])
-        self.value_opt.load_state_dict(state["value_opt"])
+        load_actor_critic_state(self, state)
         if self.policy_opt is not None:
             self.policy_opt.load_state_dict(state["policy_opt"])
-        self.obs_norm.load_state_dict(state["obs_norm"])
-        self.generator.set_state(state["generator"])
         self.extra = dict(state["extra"])
         self.updates = int(state["updates"])
-        torch.set_rng_state(state["torch_rng"])
         self._clear()
