@@ -142,6 +142,10 @@ def test_cli_errors_are_clear(capsys):
     assert main(["reproduce", "cap-gridwrld"]) == 2
     err = capsys.readouterr().err
     assert "did you mean 'cap-gridworld'?" in err and "valid choices: cap-carracing, cap-gridworld," in err
+    with pytest.raises(SystemExit) as exit_:  # the reproductions' names, where a newcomer looks first
+        main(["reproduce", "--help"])
+    out = capsys.readouterr().out
+    assert exit_.value.code == 0 and "NAME --help" in out and all(n in out for n in ("cmbpo", "rce-goal", "mpc-toy"))
 
 
 def test_cli_train_resume_and_plot(tmp_path, capsys):

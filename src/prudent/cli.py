@@ -114,7 +114,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> None:
     spec.run(options)
     out = Path(options.out)
     console.print(f"table:  {out / 'table.md'}")
-    console.print(f"figure: {out / 'curves.png'}")
+    for figure in sorted(out.glob("curves*.png")):
+        console.print(f"figure: {figure}")
     console.print(f"data:   {out / 'summary.json'}")
     if (out / "table.md").is_file():
         print((out / "table.md").read_text())
@@ -194,6 +195,16 @@ def _cmd_render(args: argparse.Namespace) -> None:
     console.print(f"animation: {path}")
 
 
+class _ReproduceHelp(argparse.Action):
+    """`prudent reproduce --help`: the usage, then every reproduction with its description (the
+    reproductions are imported only here, not for every command)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> NoReturn:
+        parser.print_help()
+        _cmd_list(argparse.Namespace(what="experiments"))
+        parser.exit()
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """argparse with its errors as one `error:` line (exit 2), like every other bad input."""
 
@@ -227,9 +238,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_train)
 
-    p = sub.add_parser("reproduce", help="run a named reproduction (prudent reproduce NAME --help)")
-    p.add_argument("name")
-    p.add_argument("rest", nargs=argparse.REMAINDER)
+    p = sub.add_parser(
+        "reproduce",
+        help="run a named reproduction (prudent reproduce NAME --help)",
+        description="Run a named reproduction; `prudent reproduce NAME --help` gives its options.",
+        add_help=False,
+    )
+    p.add_argument("-h", "--help", action=_ReproduceHelp, nargs=0, help="show this help and the reproductions")
+    p.add_argument("name", metavar="NAME", help="a reproduction's name (listed by --help)")
+    p.add_argument("rest", nargs=argparse.REMAINDER, help="the reproduction's own options")
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("bench", help="speed benchmarks (prudent bench planner)")
