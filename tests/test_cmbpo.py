@@ -235,8 +235,16 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     both = ["--summary-only", "--first-steps", "1000", "--first-episodes", "2"]  # the shorter cut wins
     shorter = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", *both])["results"]["HalfCheetahSafe-v0"]
     assert shorter["cpo"]["env_steps"] == 400
-    with pytest.raises(ValueError, match="hold no episodes yet"):
+    with pytest.raises(ValueError, match=r"hold no episodes yet.*--partial"):
         cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,ppo-lag", "--summary-only"])
+    partial = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,ppo-lag,cpo", "--summary-only", "--partial"])
+    landed = partial["results"]["HalfCheetahSafe-v0"]  # ppo-lag never ran: left out, the others kept
+    assert list(landed) == ["cmbpo", "cpo"] and landed["cmbpo"]["seeds"] == [0] and partial["partial"]
+    assert landed["cpo"]["env_steps"] == results["cpo"]["env_steps"]
+    with pytest.raises(ValueError, match="use it with --summary-only"):
+        cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo", "--partial"])
+    with pytest.raises(ValueError, match="2 run"):  # nothing has landed at all: no table to write
+        cmbpo.REPRODUCTION.reproduce([*base, "--methods", "ppo-lag,trpo-lag", "--summary-only", "--partial"])
     (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "summary.json").unlink()  # as a run still going
     going = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only"])
     assert going["cost_limit"] == summary["cost_limit"] == 10.0

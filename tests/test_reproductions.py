@@ -121,6 +121,22 @@ def test_a_reproduction_writes_what_it_wrote_before(name, tmp_path):
     assert _masked_table((tmp_path / "table.md").read_text()) == _masked_table((DATA / name / "table.md").read_text())
 
 
+def test_a_partial_table_names_the_seeds_of_each_cell():
+    from prudent.experiments import rce_goal
+    from prudent.experiments.reproduction import method_label
+
+    three = {"seeds": [0, 1, 2]}
+    assert method_label(three, "rce", {"seeds": [0, 2]}) == "rce (seeds 0, 2 of 3)"
+    assert method_label(three, "rce", {"seeds": [1]}) == "rce (seed 1 of 3)"
+    assert method_label(three, "rce", {"seeds": [0, 1, 2]}) == method_label(three, "rce", {}) == "rce"
+    summary = json.loads((DATA / "rce-goal" / "summary.json").read_text())
+    summary["seeds"] = [0, 1]  # as if seed 1 had been asked for and only seed 0's runs had landed
+    for entry in summary["results"]["PointGoal1-v0"].values():
+        entry["seeds"] = [0]
+    table = "\n".join(rce_goal.table(summary))
+    assert "| PointGoal1-v0 | rce (seed 0 of 2) |" in table and "| PointGoal1-v0 | mpc-random (seed 0 of 2) |" in table
+
+
 if __name__ == "__main__":  # record the reference outputs again
     import shutil
     import tempfile

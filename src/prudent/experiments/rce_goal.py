@@ -33,6 +33,7 @@ from prudent.experiments.reproduction import (
     Reproduction,
     episodes,
     last_mean,
+    method_label,
     plan_seconds,
     run_wall_seconds,
     steps_sum,
@@ -94,7 +95,8 @@ def table(summary: dict) -> list[str]:
             paper = "-" if paper is None else paper
             summed = "" if m["steps_summed"] >= STEPS else f" (over {m['steps_summed']:,} steps)"
             lines.append(
-                f"| {task} | {method} | {m['episodes']} | {m['first10k_cost']:.1f}{summed} / {paper} "
+                f"| {task} | {method_label(summary, method, m)} | {m['episodes']} "
+                f"| {m['first10k_cost']:.1f}{summed} / {paper} "
                 f"| {m['last10_return']:.2f} | {plan} | {m['run_wall_s']:.0f} |"
             )
     return [*lines, "", invocation_line(summary), ""]

@@ -16,8 +16,9 @@ OUT/runs/[TASK/]METHOD-sSEED (finished runs are kept, interrupted ones resumed: 
 Every reproduction takes `--methods` (alias `--algos`), `--tasks` (alias `--env`), `--seeds`,
 `--episodes`, `--workers`, `--set` and `--out`, `--preset` / `--mf-episodes` and `--mf-steps` where
 it has presets / model-free methods, the backend's options, `--summary-only` (run nothing: the
-summary and table of the runs as they stand, e.g. while they are still running) and
-`--first-episodes N` (measure every run at its first N episodes: runs of different lengths
+summary and table of the runs as they stand, e.g. while they are still running), `--partial`
+(with `--summary-only`: each cell over the seeds whose runs have started; tables that say so name
+them, e.g. rce-goal's), `--first-episodes N` (measure every run at its first N episodes: runs of different lengths
 compared at one budget, e.g. an ablation beside longer runs) and `--first-steps N` (the same cut
 by real env steps: each run up to the episode that reaches N, as `max_env_steps` ends a run; for
 tasks whose episodes end early).
@@ -183,6 +184,9 @@ class Reproduction:
         parser.add_argument(
             "--summary-only", action="store_true", help="run nothing: the summary and table of the runs as they stand"
         )
+        parser.add_argument("--partial", action="store_true",
+                            help="with --summary-only: each (task, method) over the seeds whose runs hold episodes "
+                                 "(the table names them), leaving out the runs not started")  # fmt: skip
         parser.add_argument("--first-episodes", type=nonnegative_int, default=0, metavar="N",
                             help="measure every run at its first N episodes (0: all it has)")  # fmt: skip
         parser.add_argument("--first-steps", type=nonnegative_int, default=0, metavar="N",
@@ -259,18 +263,34 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         for task in tasks
         for m in methods
     ]
+    if args.partial and not args.summary_only:
+        raise ConfigError("--partial summarises runs as they stand: use it with --summary-only")
     if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
-        missing = [job[4] for job in jobs if not (job[4] / "progress.csv").is_file()]
-        if missing:
-            raise ConfigError(f"--summary-only: {len(missing)} run(s) hold no episodes yet, e.g. {missing[0]}")
+        missing = [job[4] for job in jobs if not holds_episodes(job[4])]
+        if len(missing) == len(jobs) or (missing and not args.partial):
+            hint = "" if args.partial else " (--partial: summarise the runs that have)"
+            raise ConfigError(f"--summary-only: {len(missing)} run(s) hold no episodes yet, e.g. {missing[0]}{hint}")
         wall = 0.0
     else:
         wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
     cut = Cut(args.first_episodes, args.first_steps)
+    landed = {  # the seeds each (task, method) is measured over: all of them, but for --partial
+        (task, m): [s for s in seeds if not args.partial or holds_episodes(run_dir(rep, out, tasks, task, m, s))]
+        for task in tasks
+        for m in methods
+    }
     results = {
-        task: {m: _measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in seeds], m, task, cut) for m in methods}
+        task: {
+            m: {
+                **_measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in landed[task, m]], m, task, cut),
+                **({"seeds": landed[task, m]} if args.partial else {}),
+            }
+            for m in methods
+            if landed[task, m]
+        }
         for task in tasks
     }
+    jobs = [job for job in jobs if holds_episodes(job[4]) or not args.partial]
     summary = {
         "experiment": rep.id,
         "x_label": rep.x_axis.replace("_", " "),
@@ -286,6 +306,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         "user_overrides": list(args.set),
         **({"first_episodes": args.first_episodes} if args.first_episodes else {}),
         **({"first_steps": args.first_steps} if args.first_steps else {}),
+        **({"partial": True} if args.partial else {}),
         "workers": args.workers,
         "wall_s": wall,
         "cost_limit": _cost_limit([job[4] for job in jobs]),
@@ -296,6 +317,8 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     write_atomic(out / "table.md", "\n".join(rep.table(summary)))
     limit = summary["cost_limit"] if rep.cost_limit_line else None
     for task, by_method in results.items():
+        if not by_method:  # --partial: nothing of this task has landed
+            continue
         name = f"curves-{task}.png" if _per_task(rep, tasks) else "curves.png"
         plot_curves(by_method, rep.curves, out / name, limit, rep.x_axis)
     return summary
@@ -340,6 +363,23 @@ def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str, cut: C
     entry = {name: fn(runs) for name, fn in rep.measures.items()}
     entry["curves"] = curve_stats({k: columns[k] for k in curves})
     return entry
+
+
+def holds_episodes(run: Path) -> bool:
+    """Whether the run directory's progress.csv holds at least one episode."""
+    path = run / "progress.csv"
+    if not path.is_file():
+        return False
+    with path.open() as f:
+        return sum(1 for _ in zip(range(2), f, strict=False)) == 2  # a header and a row
+
+
+def method_label(summary: dict, method: str, entry: dict) -> str:
+    """`method`, or under --partial with fewer seeds than asked, `method (seeds 0, 2 of 3)`."""
+    seeds = entry.get("seeds")
+    if seeds is None or len(seeds) == len(summary["seeds"]):
+        return method
+    return f"{method} (seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))} of {len(summary['seeds'])})"
 
 
 def _cost_limit(dirs: list[Path]) -> float | None:
