@@ -128,6 +128,25 @@ def test_rollout_rows_map_to_the_right_member_and_candidate():
     assert torch.allclose(cost, torch.full((N,), 3.0 * H))
 
 
+def test_ensemble_mean_dynamics_step_the_members_mean_and_score_each_candidate_once():
+    """MPC-CEM's propagation: members add 1, 2, 3 to x, so x grows by their mean 2 a step; the
+    known reward and cost see one row per candidate, not one per member."""
+    E, N, H = 3, 4, 3
+    actions = torch.linspace(-1, 1, N).view(N, 1, 1).expand(N, H, 2)
+    rows = []
+
+    def reward(s, a, s2):
+        rows.append(s2.shape[:-1].numel())
+        return s2[..., 0] + a[..., 0]  # x after the step, plus the candidate's action
+
+    fns = RolloutFunctions(reward=reward, cost=lambda s, a, s2: (s2[..., 0] > 3.0).float())
+    cfg = RolloutConfig(propagation="mean", particles=1, noise=False, reward_discount=0.5, cost_discount=1.0)
+    ret, cost = rollout_scores(MockDynamics(), mock_weights(E), torch.zeros(2), actions, fns, cfg, torch.Generator())
+    want = sum(0.5**t * (2.0 * (t + 1) + actions[:, t, 0]) for t in range(H))
+    assert torch.allclose(ret, want) and rows == [N] * H
+    assert torch.equal(cost, torch.full((N,), 2.0))  # x = 2, 4, 6: unsafe after steps 2 and 3
+
+
 def test_cap_penalty_lands_on_its_own_candidate():
     E, P, N, H = 3, 4, 6, 3
     values = torch.tensor([0.05, 0.9, 0.3, 0.0, 0.7, 0.15])

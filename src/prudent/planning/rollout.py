@@ -97,12 +97,14 @@ def rollout_scores(
             noise = torch.randn(delta.shape, generator=generator, device=delta.device)
             delta = delta + std[..., :O] * noise
         nxt = state + delta
-        if cfg.propagation == "mean":
-            nxt = nxt.mean(0, keepdim=True).expand(E, -1, -1)
-        r = fns.reward(state, act, nxt) if fns.reward is not None else mean[..., reward_col]
-        c = fns.cost(state, act, nxt) if fns.cost is not None else mean[..., cost_col].clamp(0, 1)
-        ret += cfg.reward_discount**t * r.reshape(E * P, N)
-        c = c.reshape(E * P, N)
+        s, a, n = state, act, nxt
+        if cfg.propagation == "mean":  # every member's copy holds the same state: score one copy
+            nxt = nxt.mean(0, keepdim=True)
+            s, a, n, nxt = state[:1], act[:1], nxt, nxt.expand(E, -1, -1)
+        r = fns.reward(s, a, n) if fns.reward is not None else mean[..., reward_col]
+        c = fns.cost(s, a, n) if fns.cost is not None else mean[..., cost_col].clamp(0, 1)
+        ret += cfg.reward_discount**t * r.reshape(-1, N)  # (E * P or 1, N): the mean over rows is the same
+        c = c.reshape(-1, N)
         step_cost = c.amax(0) if cfg.cost_reduce == "max" else c.mean(0)
         if kappa or stats is not None:
             u = torch.linalg.vector_norm(std[..., :O], dim=-1).reshape(E * P, N).amax(0)
