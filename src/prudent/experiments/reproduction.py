@@ -18,10 +18,10 @@ Every reproduction takes `--methods` (alias `--algos`), `--tasks` (alias `--env`
 it has presets / model-free methods, the backend's options, `--summary-only` (run nothing: the
 summary and table of the runs as they stand, e.g. while they are still running), `--partial`
 (with `--summary-only`: each cell over the seeds whose runs have started; tables that say so name
-them, e.g. rce-goal's), `--first-episodes N` (measure every run at its first N episodes: runs of different lengths
-compared at one budget, e.g. an ablation beside longer runs) and `--first-steps N` (the same cut
-by real env steps: each run up to the episode that reaches N, as `max_env_steps` ends a run; for
-tasks whose episodes end early).
+them, e.g. rce-goal's), `--first-episodes N` (measure every run at its first N episodes: runs of
+different lengths compared at one budget, e.g. an ablation beside longer runs) and
+`--first-steps N` (the same cut by real env steps: each run up to the episode that reaches N, as
+`max_env_steps` ends a run; for tasks whose episodes end early).
 """
 
 from __future__ import annotations
