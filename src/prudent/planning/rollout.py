@@ -97,10 +97,11 @@ def rollout_scores(
             noise = torch.randn(delta.shape, generator=generator, device=delta.device)
             delta = delta + std[..., :O] * noise
         nxt = state + delta
-        s, a, n = state, act, nxt
         if cfg.propagation == "mean":  # every member's copy holds the same state: score one copy
-            nxt = nxt.mean(0, keepdim=True)
-            s, a, n, nxt = state[:1], act[:1], nxt, nxt.expand(E, -1, -1)
+            n = nxt.mean(0, keepdim=True)
+            s, a, nxt = state[:1], act[:1], n.expand(E, -1, -1)
+        else:
+            s, a, n = state, act, nxt
         r = fns.reward(s, a, n) if fns.reward is not None else mean[..., reward_col]
         c = fns.cost(s, a, n) if fns.cost is not None else mean[..., cost_col].clamp(0, 1)
         ret += cfg.reward_discount**t * r.reshape(-1, N)  # (E * P or 1, N): the mean over rows is the same
