@@ -116,8 +116,8 @@ def test_a_reproduction_writes_what_it_wrote_before(name, tmp_path):
     for key in ("tasks", "methods", "invocation", "user_overrides", "overrides"):
         assert got.get(key) == want.get(key), key
     assert got["results"].keys() == want["results"].keys()
-    for key, entry in want["results"].items():  # every measure as before (new ones may be added)
-        assert {k: got["results"][key][k] for k in entry} == entry, key
+    for key, entry in want["results"].items():  # every measure as before (new ones may be added, e.g. a curve)
+        assert _contains(got["results"][key], entry), key
     assert _masked_table((tmp_path / "table.md").read_text()) == _masked_table((DATA / name / "table.md").read_text())
 
 

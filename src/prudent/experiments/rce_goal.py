@@ -145,6 +145,7 @@ REPRODUCTION = Reproduction(
     option_overrides=lambda args: [f"agent.random_episodes={args.random_episodes}"],
     option_keys=("random_episodes",),
     cost_limit_line=False,
+    x_axis="env_steps",  # the paper's Fig. 3: cost and return against environment steps
     multi_task=True,
 )
 SPEC = REPRODUCTION.spec()
