@@ -265,6 +265,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     ]
     if args.partial and not args.summary_only:
         raise ConfigError("--partial summarises runs as they stand: use it with --summary-only")
+    missing: list[Path] = []
     if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
         missing = [job[4] for job in jobs if not holds_episodes(job[4])]
         if len(missing) == len(jobs) or (missing and not args.partial):
@@ -275,7 +276,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
     cut = Cut(args.first_episodes, args.first_steps)
     landed = {  # the seeds each (task, method) is measured over: all of them, but for --partial
-        (task, m): [s for s in seeds if not args.partial or holds_episodes(run_dir(rep, out, tasks, task, m, s))]
+        (task, m): [s for s in seeds if run_dir(rep, out, tasks, task, m, s) not in missing]
         for task in tasks
         for m in methods
     }
@@ -290,7 +291,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         }
         for task in tasks
     }
-    jobs = [job for job in jobs if holds_episodes(job[4]) or not args.partial]
+    jobs = [job for job in jobs if job[4] not in missing]
     summary = {
         "experiment": rep.id,
         "x_label": rep.x_axis.replace("_", " "),
