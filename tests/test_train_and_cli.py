@@ -253,6 +253,11 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
         assert evaluate(tmp_path / "run", episodes=2, seed=7, record=False)["episodes"] == summary["episodes"]
     assert main(["eval", str(tmp_path / "run"), "--episodes", "1"]) == 0
     assert "fresh episodes" in capsys.readouterr().out
+    before = (tmp_path / "run" / "eval.json").read_text()
+    elsewhere = tmp_path / "evals" / "two.json"  # --json: the summary there, the run's eval.json untouched
+    assert main(["eval", str(tmp_path / "run"), "--episodes", "2", "--seed", "7", "--json", str(elsewhere)]) == 0
+    assert len(json.loads(elsewhere.read_text())["episodes"]) == 2
+    assert (tmp_path / "run" / "eval.json").read_text() == before
     (tmp_path / "empty").mkdir()
     (tmp_path / "empty" / "config.yaml").write_text((tmp_path / "run" / "config.yaml").read_text())
     assert main(["eval", str(tmp_path / "empty")]) == 2 and "no checkpoint" in capsys.readouterr().err

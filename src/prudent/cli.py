@@ -163,7 +163,7 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     summary = evaluate(run_dir, args.episodes, args.seed, Path(args.render) if args.render else None,
                        deterministic=not args.stochastic,
                        model_quality=Path(args.model_quality) if args.model_quality else None,
-                       overrides=args.set, progress=not args.no_progress)  # fmt: skip
+                       overrides=args.set, progress=not args.no_progress, out=args.json)  # fmt: skip
     table = Table("episode", "return", "cost", "violation", "length",
                   title=f"{summary['algo']} on {summary['env']}: {args.episodes} fresh episodes, "
                         f"{summary['checkpoint']} (episode {summary['trained_episodes']})"
@@ -184,7 +184,7 @@ def _cmd_eval(args: argparse.Namespace) -> None:
             console.print(f"predicted {name}: mean abs error {q['mae']:.3g}, bias {q['bias']:.3g}, "
                           f"correlation {q['correlation']:.3f}")  # fmt: skip
     extra = [p for p in (args.render, args.model_quality) if p]
-    console.print(f"written: {run_dir / 'eval.json'}" + "".join(f", {p}" for p in extra))
+    console.print(f"written: {args.json or run_dir / 'eval.json'}" + "".join(f", {p}" for p in extra))
 
 
 def _cmd_render(args: argparse.Namespace) -> None:
@@ -265,6 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=nonnegative_int, default=12345, help="seed of the episodes' resets")
     p.add_argument("--render", metavar="GIF", help="also write an animated GIF of the episodes")
     p.add_argument("--stochastic", action="store_true", help="sample the policy's actions (default: its mean)")
+    p.add_argument("--json", type=Path, metavar="PATH", help="write the summary here (default: RUN_DIR/eval.json)")
     p.add_argument(
         "--model-quality",
         metavar="PNG",

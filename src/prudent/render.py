@@ -73,10 +73,11 @@ def evaluate(
     model_quality: Path | None = None,
     overrides: list[str] | tuple = (),
     progress: bool = False,
+    out: Path | None = None,
 ) -> dict:
     """Run `episodes` fresh episodes of the run's agent (its config with `overrides` on top);
-    returns (and, if `record`, writes to eval.json) the per-episode and mean return, cost (J_c) and
-    violations."""
+    returns (and, if `record`, writes to `out`, by default the run's eval.json) the per-episode and
+    mean return, cost (J_c) and violations."""
     from prudent.seeding import derive_seed
     from prudent.train.progress import progress_bar
     from prudent.train.rundir import write_json
@@ -128,7 +129,7 @@ def evaluate(
     if model_quality is not None:
         summary["model_quality"] = _plot_model_quality(np.array(steps, dtype=float), Path(model_quality))
     if record:
-        write_json(run_dir / "eval.json", summary)
+        write_json(Path(out) if out is not None else run_dir / "eval.json", summary)
     if render:
         _write_gif(frames, Path(render), fps)
     return summary

@@ -37,6 +37,7 @@ def warn(message: str) -> None:
 
 def write_atomic(path: Path, text: str) -> None:
     """Write `text` to `path` through a temporary file, so a crash never leaves half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
