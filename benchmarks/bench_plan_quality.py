@@ -12,7 +12,10 @@ Tasks: `cap` (CAP, the `cpu` preset of `prudent reproduce cap-halfcheetah`, on
 HalfCheetahVelocity-v0) and `rce` (RCE, the `cpu` preset of `prudent reproduce rce-goal`, on
 PointGoal1-v0). The reference planner is the preset's (`--planner preset`) or planner-bench's
 size A (`--planner A`: 512 samples x 4 particles a member, horizon 7, 5 iterations, the size timed
-against OmniSafe; the `cap` task's network is that size's). Options modify it: `paper` (the
+against OmniSafe; the `cap` task's network is that size's) or, for `rce`, size D (`--planner D`: the paper's RCE
+planner, 500 samples, 8 iterations, horizon 8, every iteration run, on the preset's network).
+`--model RUN_DIR` plans with an existing run of the task's algorithm, environment and preset
+instead of training one (e.g. a finished run of `prudent reproduce rce-goal`). Options modify it: `paper` (the
 reference itself, plain CEM, every iteration), `warm-2` (2 iterations after a warm start), `icem`
 (coloured noise beta 2, 30% of the elites kept and shifted, the population shrinking by 1.25 per
 iteration), `icem-white` (the same with white noise), `converged` (stop once the elite variance is
@@ -21,7 +24,7 @@ warm-2). `--steps N` cuts every evaluation episode after N decisions (the same c
 option; the planner still plans for the whole episode's cost).
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
-        [--planner preset|A] [--steps N] [--eval-seed S] [--out runs/plan-quality]
+        [--planner preset|A|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
         [--json docs/results/raw/plan-quality.json]
 """
 
@@ -34,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 from prudent import envs
 from prudent.agents import algo_spec
@@ -79,6 +83,13 @@ PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifie
         "agent.planner.rollout.particles=4",
         "agent.planner.rollout.noise=true",
     ],
+    "D": [  # planner-bench size D for RCE: the paper's RCE planner (rce.yaml) on the cpu preset's 4 x (3 x 200)
+        "agent.planner.samples=500",
+        "agent.planner.elites=12",
+        "agent.planner.iterations=8",
+        "agent.planner.horizon=8",
+        "agent.planner.epsilon=0",  # every iteration run, as timed against OmniSafe
+    ],
 }
 EVAL_SEED = 777  # episode resets: derive_seed(EVAL_SEED, seed), never a training reset (--eval-seed: others)
 
@@ -96,6 +107,21 @@ def trained_model(task: str, out: Path, episodes: int, threads: int) -> Path:
     cfg, agent_cfg = resolve_config(algo, env_id, overrides=[*overrides, f"agent.threads={threads}"])
     cfg.episodes, cfg.seed, cfg.tensorboard, cfg.checkpoint_every = episodes, 0, False, 1
     train(run_dir, cfg, agent_cfg, resume=(run_dir / "config.yaml").is_file(), progress=False)
+    return run_dir
+
+
+def existing_model(task: str, run_dir: Path) -> Path:
+    """`run_dir`, checked to be a run of `task`'s algorithm and environment with a checkpoint."""
+    algo, env_id, _ = TASKS[task]
+    config = run_dir / "config.yaml"
+    if not config.is_file() or not (run_dir / CHECKPOINTS).is_dir():
+        raise SystemExit(f"--model {run_dir}: not a run directory with a checkpoint (config.yaml, {CHECKPOINTS}/)")
+    saved = yaml.safe_load(config.read_text())
+    if (saved.get("algo"), saved.get("env")) != (algo, env_id):
+        raise SystemExit(
+            f"--model {run_dir}: a run of {saved.get('algo')} on {saved.get('env')}; "
+            f"task '{task}' needs {algo} on {env_id}"
+        )
     return run_dir
 
 
@@ -184,6 +210,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3, help="evaluation episodes per option (one per seed)")
     parser.add_argument("--train-episodes", type=int, default=10, help="episodes of the model's training run")
     parser.add_argument("--planner", default="preset", choices=list(PLANNERS), help="the reference planner")
+    parser.add_argument("--model", type=Path, help="an existing run of the (one) task to plan with; none: train one")
     parser.add_argument("--steps", type=int, default=0, help="cut each evaluation episode after this many decisions")
     parser.add_argument("--eval-seed", type=int, default=EVAL_SEED, help="episode k resets from (this, k)")
     parser.add_argument("--threads", type=int, default=1)
@@ -195,6 +222,8 @@ def main() -> None:
     unknown = sorted(set(tasks) - set(TASKS)) + sorted(set(options) - set(OPTIONS))
     if unknown:
         parser.error(f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}")
+    if args.model and len(tasks) != 1:
+        parser.error("--model names the run of one task: give --tasks with one task")
     if "paper" not in options:
         options.insert(0, "paper")  # the reference every ratio is taken against
     for task in tasks:
@@ -207,11 +236,16 @@ def main() -> None:
         "threads": args.threads,
         "planner": {args.planner: PLANNERS[args.planner]},
         "steps": args.steps or "whole episodes",
+        "model": str(args.model) if args.model else "trained by the benchmark",
         "eval_seed": args.eval_seed,
         "tasks": {},
     }
     for task in tasks:
-        run_dir = trained_model(task, args.out, args.train_episodes, args.threads)
+        run_dir = (
+            existing_model(task, args.model)
+            if args.model
+            else trained_model(task, args.out, args.train_episodes, args.threads)
+        )
         result["tasks"][task] = {}
         for option in options:
             result["tasks"][task][option] = measure(
