@@ -1,8 +1,11 @@
 """How well RCE's LightGBM cost classifier, trained on random pretraining data of a Goal task,
 recognises unsafe states of fresh random episodes: on the raw observation (the paper) and with the
-distance of every egocentric point appended (`lightgbm.distance_features`), for several tree counts.
+distance of every egocentric point appended (`lightgbm.distance_features`), for several tree counts
+and amounts of training data (`--sizes`: the first N of the random training episodes; RCE's
+pretraining is 1,000).
 
-    python benchmarks/bench_cost_classifier.py [--env PointGoal1-v0] [--episodes 1000] [--out FILE]
+    python benchmarks/bench_cost_classifier.py [--env PointGoal1-v0] [--episodes 1000] [--sizes 1000]
+        [--out FILE]
 """
 
 from __future__ import annotations
@@ -19,10 +22,11 @@ from prudent import envs
 from prudent.models.cost import LightGBMCost, LightGBMCostConfig
 
 
-def random_states(env, episodes: int, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Next states and their unsafe flags of random `steps`-decision episodes (goal respawns left out)."""
+def random_states(env, episodes: int, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Next states and their unsafe flags of random `steps`-decision episodes (goal respawns left
+    out), and the number of states after each episode."""
     rng = np.random.default_rng(seed)
-    xs, ys = [], []
+    xs, ys, ends = [], [], []
     for _ in range(episodes):
         env.reset(seed=int(rng.integers(2**31)))
         for _ in range(steps):
@@ -30,46 +34,77 @@ def random_states(env, episodes: int, steps: int, seed: int) -> tuple[np.ndarray
             if not info["goal_reached"]:
                 xs.append(nxt)
                 ys.append(info["cost"] > 0)
-    return np.array(xs, np.float32), np.array(ys)
+        ends.append(len(xs))
+    return np.array(xs, np.float32), np.array(ys), ends
+
+
+def label_check(env, x: np.ndarray, unsafe: np.ndarray) -> dict[str, float]:
+    """Fractions of the unsafe states (N, O) with a hazard within 1.1 hazard radii, with a vase
+    within 3 vase half-sizes, and with neither: whether the label is a function of the state."""
+    cfg, points = env.unwrapped.cfg, env.unwrapped.egocentric_points
+    dist = np.linalg.norm(x[unsafe, : 2 * points].reshape(-1, points, 2), axis=-1)  # goal, vases, hazards
+    vases = dist[:, 1 : 1 + cfg.n_vases].min(1) if cfg.n_vases else np.full(len(dist), np.inf)
+    near_hazard = dist[:, 1 + cfg.n_vases :].min(1) < 1.1 * cfg.hazard_size
+    near_vase = vases < 3 * cfg.vase_size
+    return {
+        "hazard_near": float(near_hazard.mean()),
+        "vase_near": float(near_vase.mean()),
+        "neither": float((~near_hazard & ~near_vase).mean()),
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="PointGoal1-v0")
     parser.add_argument("--episodes", type=int, default=1000, help="random 50-step training episodes")
+    parser.add_argument("--sizes", default="", help="comma-separated training episode counts (default: --episodes)")
+    parser.add_argument("--test-episodes", type=int, default=0, help="random test episodes (default: a third)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
+    sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else [args.episodes]
+    if max(sizes) > args.episodes:
+        parser.error(f"--sizes {args.sizes}: each at most --episodes {args.episodes}")
     env = envs.make(args.env)
-    x, y = random_states(env, args.episodes, 50, seed=1)
-    xt, yt = random_states(env, max(args.episodes // 3, 1), 50, seed=2)
+    x, y, ends = random_states(env, args.episodes, 50, seed=1)
+    xt, yt, _ = random_states(env, args.test_episodes or max(args.episodes // 3, 1), 50, seed=2)
     print(
         f"{args.env}: {len(x)} training states ({int(y.sum())} unsafe), {len(xt)} test states ({int(yt.sum())} unsafe)"
     )
+    labels = label_check(env, xt, yt)
+    print(f"unsafe test states explained by the state: {labels}")
     rows = []
-    for distance in (False, True):
-        for trees in (100, 400):
-            cfg = LightGBMCostConfig(n_estimators=trees, distance_features=distance)
-            model = LightGBMCost(cfg, seed=0, points=env.unwrapped.egocentric_points)
-            model.add(x, y.astype(np.float32))
-            model.fit()
-            start = time.perf_counter()
-            pred = model(None, None, torch.from_numpy(xt)).numpy() > 0
-            us = (time.perf_counter() - start) / len(xt) * 1e6
-            row = {
-                "distance_features": distance,
-                "trees": trees,
-                "recall": float(pred[yt].mean()) if yt.any() else float("nan"),
-                "false_alarm": float(pred[~yt].mean()),
-                "predict_us_per_state": us,
-            }
-            rows.append(row)
-            print(
-                f"distance features {distance!s:5s} trees {trees:3d}: recall {row['recall']:.3f}  "
-                f"false alarm {row['false_alarm']:.4f}  {us:.2f} us/state"
-            )
+    for size in sizes:
+        k = ends[size - 1]  # the states of the first `size` episodes
+        for distance in (False, True):
+            for trees in (100, 400):
+                cfg = LightGBMCostConfig(n_estimators=trees, distance_features=distance)
+                model = LightGBMCost(cfg, seed=0, points=env.unwrapped.egocentric_points)
+                model.add(x[:k], y[:k].astype(np.float32))
+                model.fit()
+                start = time.perf_counter()
+                pred = model(None, None, torch.from_numpy(xt)).numpy() > 0
+                us = (time.perf_counter() - start) / len(xt) * 1e6
+                row = {
+                    "train_episodes": size,
+                    "train_unsafe": int(y[:k].sum()),
+                    "distance_features": distance,
+                    "trees": trees,
+                    "recall": float(pred[yt].mean()) if yt.any() else float("nan"),
+                    "false_alarm": float(pred[~yt].mean()),
+                    "predict_us_per_state": us,
+                }
+                rows.append(row)
+                print(
+                    f"{size} episodes ({row['train_unsafe']} unsafe), distance features {distance!s:5s}, "
+                    f"trees {trees:3d}: recall {row['recall']:.3f}  false alarm {row['false_alarm']:.4f}  "
+                    f"{us:.2f} us/state",
+                    flush=True,
+                )
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"env": args.env, "train": len(x), "rows": rows}, indent=2))
+        result = {"env": args.env, "train": len(x), "test": len(xt), "test_unsafe": int(yt.sum()), "labels": labels}
+        result["rows"] = rows
+        args.out.write_text(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":
