@@ -11,7 +11,6 @@ pretraining is 1,000).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import torch
 
 from prudent import envs
 from prudent.models.cost import LightGBMCost, LightGBMCostConfig
+from prudent.train.rundir import write_json
 
 
 def random_states(env, episodes: int, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -101,10 +101,8 @@ def main() -> None:
                     flush=True,
                 )
     if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        result = {"env": args.env, "train": len(x), "test": len(xt), "test_unsafe": int(yt.sum()), "labels": labels}
-        result["rows"] = rows
-        args.out.write_text(json.dumps(result, indent=2))
+        write_json(args.out, {"env": args.env, "train": len(x), "test": len(xt), "test_unsafe": int(yt.sum()),
+                              "labels": labels, "rows": rows})  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -12,16 +12,17 @@ Tasks: `cap` (CAP, the `cpu` preset of `prudent reproduce cap-halfcheetah`, on
 HalfCheetahVelocity-v0) and `rce` (RCE, the `cpu` preset of `prudent reproduce rce-goal`, on
 PointGoal1-v0). The reference planner is the preset's (`--planner preset`) or planner-bench's
 size A (`--planner A`: 512 samples x 4 particles a member, horizon 7, 5 iterations, the size timed
-against OmniSafe; the `cap` task's network is that size's) or, for `rce`, size D (`--planner D`: the paper's RCE
-planner, 500 samples, 8 iterations, horizon 8, every iteration run, on the preset's network).
-`--model RUN_DIR` plans with an existing run of the task's algorithm, environment and preset
-instead of training one (e.g. a finished run of `prudent reproduce rce-goal`). Options modify it: `paper` (the
-reference itself, plain CEM, every iteration), `warm-2` (2 iterations after a warm start), `icem`
-(coloured noise beta 2, 30% of the elites kept and shifted, the population shrinking by 1.25 per
-iteration), `icem-white` (the same with white noise), `converged` (stop once the elite variance is
-under 0.01), `mean-1` (one particle a member, its mean: no sampled noise), `fast` (mean-1 and
-warm-2). `--steps N` cuts every evaluation episode after N decisions (the same cut for every
-option; the planner still plans for the whole episode's cost).
+against OmniSafe; the `cap` task's network is that size's) or, for `rce`, size D (`--planner D`:
+the paper's RCE planner, 500 samples, 8 iterations, horizon 8, every iteration run, on the
+preset's network). `--model RUN_DIR` plans with an existing run of the task's algorithm,
+environment and preset instead of training one (e.g. a finished run of `prudent reproduce
+rce-goal`). Options modify it: `paper` (the reference itself, plain CEM, every iteration),
+`warm-2` (2 iterations after a warm start), `icem` (coloured noise beta 2, 30% of the elites kept
+and shifted, the population shrinking by 1.25 per iteration), `icem-white` (the same with white
+noise), `converged` (stop once the elite variance is under 0.01), `mean-1` (one particle a member,
+its mean: no sampled noise), `fast` (mean-1 and warm-2). `--steps N` cuts every evaluation
+episode after N decisions (the same cut for every option; the planner still plans for the whole
+episode's cost).
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--planner preset|A|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
@@ -37,15 +38,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import yaml
 
 from prudent import envs
 from prudent.agents import algo_spec
+from prudent.errors import ConfigError
 from prudent.experiments import cap_halfcheetah, rce_goal
 from prudent.planning.precision import cpu_info
 from prudent.seeding import derive_seed
-from prudent.train.loop import resolve_config, train
-from prudent.train.rundir import CHECKPOINTS, load_checkpoint
+from prudent.train.loop import load_run_config, resolve_config, train
+from prudent.train.rundir import CHECKPOINTS, has_checkpoint, load_checkpoint
 
 TASKS: dict[str, tuple[str, str, list[str]]] = {  # task: (algorithm, env, training overrides)
     "cap": ("cap", "HalfCheetahVelocity-v0", cap_halfcheetah.PRESETS["cpu"]),
@@ -113,15 +114,14 @@ def trained_model(task: str, out: Path, episodes: int, threads: int) -> Path:
 def existing_model(task: str, run_dir: Path) -> Path:
     """`run_dir`, checked to be a run of `task`'s algorithm and environment with a checkpoint."""
     algo, env_id, _ = TASKS[task]
-    config = run_dir / "config.yaml"
-    if not config.is_file() or not (run_dir / CHECKPOINTS).is_dir():
-        raise SystemExit(f"--model {run_dir}: not a run directory with a checkpoint (config.yaml, {CHECKPOINTS}/)")
-    saved = yaml.safe_load(config.read_text())
-    if (saved.get("algo"), saved.get("env")) != (algo, env_id):
-        raise SystemExit(
-            f"--model {run_dir}: a run of {saved.get('algo')} on {saved.get('env')}; "
-            f"task '{task}' needs {algo} on {env_id}"
-        )
+    try:
+        cfg, _ = load_run_config(run_dir)
+    except ConfigError as err:
+        raise SystemExit(f"--model: {err}") from err
+    if (cfg.algo, cfg.env) != (algo, env_id):
+        raise SystemExit(f"--model {run_dir}: a run of {cfg.algo} on {cfg.env}; task '{task}' needs {algo} on {env_id}")
+    if not has_checkpoint(run_dir / CHECKPOINTS):
+        raise SystemExit(f"--model {run_dir}: no checkpoint in {run_dir / CHECKPOINTS}")
     return run_dir
 
 
