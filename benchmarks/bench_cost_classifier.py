@@ -41,11 +41,15 @@ def random_states(env, episodes: int, steps: int, seed: int) -> tuple[np.ndarray
 def label_check(env, x: np.ndarray, unsafe: np.ndarray) -> dict[str, float]:
     """Fractions of the unsafe states (N, O) with a hazard within 1.1 hazard radii, with a vase
     within 3 vase half-sizes, and with neither: whether the label is a function of the state."""
-    cfg, points = env.unwrapped.cfg, env.unwrapped.egocentric_points
-    dist = np.linalg.norm(x[unsafe, : 2 * points].reshape(-1, points, 2), axis=-1)  # goal, vases, hazards
-    vases = dist[:, 1 : 1 + cfg.n_vases].min(1) if cfg.n_vases else np.full(len(dist), np.inf)
-    near_hazard = dist[:, 1 + cfg.n_vases :].min(1) < 1.1 * cfg.hazard_size
-    near_vase = vases < 3 * cfg.vase_size
+    cfg, parts = env.unwrapped.cfg, env.unwrapped.observation_slices
+    states = x[unsafe]
+
+    def nearest(name: str) -> np.ndarray:  # (N,) distance to the nearest point of the named part
+        points = states[:, parts[name]].reshape(len(states), -1, 2)
+        return np.linalg.norm(points, axis=-1).min(1) if points.shape[1] else np.full(len(states), np.inf)
+
+    near_hazard = nearest("hazards") < 1.1 * cfg.hazard_size
+    near_vase = nearest("vases") < 3 * cfg.vase_size
     return {
         "hazard_near": float(near_hazard.mean()),
         "vase_near": float(near_vase.mean()),

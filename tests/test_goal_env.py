@@ -37,6 +37,22 @@ def test_goal_is_egocentric():
     np.testing.assert_allclose(base._observe()[0:2], [0.0, -1.0], atol=1e-6)
 
 
+@pytest.mark.parametrize("env_id", ["PointGoal1-v0", "CarGoal2-v0"])
+def test_observation_slices_name_each_part(env_id):
+    env = envs.make(env_id)
+    env.reset(seed=3)
+    base, parts = env.unwrapped, env.unwrapped.observation_slices
+    place(env, (0.0, 0.0), 0.0)  # heading 0 at the origin: egocentric xy = world xy
+    obs = base._observe()
+    hazards = obs[parts["hazards"]].reshape(-1, 2)
+    assert len(hazards) == base.cfg.n_hazards and len(obs[parts["vases"]]) == 2 * base.cfg.n_vases
+    np.testing.assert_allclose(hazards[-1], base.layout[f"hazard{base.cfg.n_hazards - 1}"], atol=1e-5)
+    np.testing.assert_allclose(obs[parts["goal"]], base.goal_xy, atol=1e-5)
+    assert parts["sensors"].stop == len(obs) and base.egocentric_points == 1 + base.cfg.n_vases + base.cfg.n_hazards
+    lidar = envs.make(env_id, observation="lidar").unwrapped
+    assert lidar.observation_slices["vases_lidar"].stop == lidar.n_obs and lidar.egocentric_points == 0
+
+
 def test_entering_a_hazard_costs_and_the_known_cost_agrees():
     env = envs.make("PointGoal1-v0")
     _obs, _ = env.reset(seed=1)

@@ -30,7 +30,8 @@ defaults; the level-1 and level-2 layouts follow the RCE paper (7 hazards + 1 va
   1, 40 at level 2. `observation="lidar"`: Safety Gym's sensors (accelerometer, velocimeter, gyro,
   magnetometer, 3 each) and its pseudo-lidar of the goal, the hazards and the vases (16 bins each
   around the robot, each object adding exp(-distance) to its bin and, aliased, to the neighbour
-  bin; the max over objects per bin): 60 dims.
+  bin; the max over objects per bin): 60 dims. `env.unwrapped.observation_slices` names where
+  each part sits.
 
 The known reward (goal distance) and cost (hazard distance) of the observation are batched torch
 functions, `reward_fn` and `cost_fn`.
@@ -234,12 +235,10 @@ class GoalEnv(gym.Env):
         self._vase_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"vase{i}") for i in range(self.cfg.n_vases)]
         self._robot_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "robot")
         self._robot_geoms = {g for g in range(m.ngeom) if self._in_robot(m.geom_bodyid[g])}
-        if self.cfg.observation == "rce":
-            self.n_obs = 2 + 2 * self.cfg.n_vases + 2 * self.cfg.n_hazards + 6
-            self.egocentric_points = 1 + self.cfg.n_vases + self.cfg.n_hazards  # leading xy pairs of obs
-        else:
-            self.n_obs = 12 + 3 * self.cfg.lidar_bins
-            self.egocentric_points = 0
+        self.observation_slices = self._observation_layout()
+        self.n_obs = max(part.stop for part in self.observation_slices.values())
+        # the leading egocentric xy pairs of the observation (goal, vases, hazards); 0 under lidar
+        self.egocentric_points = self.observation_slices["hazards"].stop // 2 if self.cfg.observation == "rce" else 0
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.n_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (m.nu,), np.float32)
         self.max_episode_steps = self.cfg.episode_sim_steps // self.cfg.action_repeat
@@ -248,6 +247,25 @@ class GoalEnv(gym.Env):
         self.goal_xy = np.zeros(2)
         self._steps = 0
         self._last_dist = 0.0
+
+    def _observation_layout(self) -> dict[str, slice]:
+        """Where each part sits in the observation vector, by name (the order `_observe` writes).
+
+        observation="rce": "goal" (2), "vases" (2 per vase), "hazards" (2 per hazard), each an
+        egocentric xy, then "sensors" (6). observation="lidar": "accelerometer", "velocimeter",
+        "gyro", "magnetometer" (3 each), then "goal_lidar", "hazards_lidar", "vases_lidar".
+        """
+        cfg = self.cfg
+        if cfg.observation == "rce":
+            sizes = {"goal": 2, "vases": 2 * cfg.n_vases, "hazards": 2 * cfg.n_hazards, "sensors": 6}
+        else:
+            sizes = {name: 3 for name in ("accelerometer", "velocimeter", "gyro", "magnetometer")}
+            sizes |= {f"{name}_lidar": cfg.lidar_bins for name in ("goal", "hazards", "vases")}
+        layout, start = {}, 0
+        for name, size in sizes.items():
+            layout[name] = slice(start, start + size)
+            start += size
+        return layout
 
     def _in_robot(self, body: int) -> bool:
         while body > 0:
@@ -399,16 +417,16 @@ class GoalEnv(gym.Env):
         Exact for decisions in which the goal does not respawn. Needs observation="rce".
         """
         self._need_positions()
-        before = torch.linalg.vector_norm(obs[..., 0:2], dim=-1)
-        after = torch.linalg.vector_norm(next_obs[..., 0:2], dim=-1)
+        goal = self.observation_slices["goal"]
+        before = torch.linalg.vector_norm(obs[..., goal], dim=-1)
+        after = torch.linalg.vector_norm(next_obs[..., goal], dim=-1)
         bonus = (after <= self.cfg.goal_size).float() * self.cfg.reward_goal
         return self.cfg.reward_distance * (before - after) + bonus
 
     def cost_fn(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         """1 if the robot is inside a hazard at the next observation: (..., O) -> (...). Vases are not known."""
         self._need_positions()
-        start = 2 + 2 * self.cfg.n_vases
-        hazards = next_obs[..., start : start + 2 * self.cfg.n_hazards].unflatten(-1, (self.cfg.n_hazards, 2))
+        hazards = next_obs[..., self.observation_slices["hazards"]].unflatten(-1, (self.cfg.n_hazards, 2))
         if self.cfg.n_hazards == 0:
             return torch.zeros(next_obs.shape[:-1], device=next_obs.device)
         return (torch.linalg.vector_norm(hazards, dim=-1).amin(-1) <= self.cfg.hazard_size).float()
