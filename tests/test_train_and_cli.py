@@ -258,6 +258,12 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
     assert main(["eval", str(tmp_path / "run"), "--episodes", "2", "--seed", "7", "--json", str(elsewhere)]) == 0
     assert len(json.loads(elsewhere.read_text())["episodes"]) == 2
     assert (tmp_path / "run" / "eval.json").read_text() == before
+    blocker = tmp_path / "a-file"  # an unwritable --json is refused before the episodes run
+    blocker.write_text("")
+    assert main(["eval", str(tmp_path / "run"), "--episodes", "1", "--json", str(blocker / "x.json")]) == 2
+    assert f"error: --json {blocker / 'x.json'}: cannot make its folder" in capsys.readouterr().err
+    assert main(["eval", str(tmp_path / "run"), "--episodes", "1", "--json", str(tmp_path / "evals")]) == 2
+    assert "is a folder" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
     (tmp_path / "empty" / "config.yaml").write_text((tmp_path / "run" / "config.yaml").read_text())
     assert main(["eval", str(tmp_path / "empty")]) == 2 and "no checkpoint" in capsys.readouterr().err

@@ -80,7 +80,7 @@ def evaluate(
     mean return, cost (J_c) and violations."""
     from prudent.seeding import derive_seed
     from prudent.train.progress import progress_bar
-    from prudent.train.rundir import write_json
+    from prudent.train.rundir import check_output_path, write_json
 
     run_dir = Path(run_dir)
     cfg, env, agent, checkpoint, path = load_agent(run_dir, "rgb_array" if render else None, overrides)
@@ -89,6 +89,10 @@ def evaluate(
             f"{cfg.algo} has no model to predict its next step; --model-quality works for the "
             "model-based agents (the MPC agents, cmbpo, cap-visual)"
         )
+    json_out = check_output_path(Path(out) if out is not None else run_dir / "eval.json", "--json") if record else None
+    for what, target in (("--render", render), ("--model-quality", model_quality)):
+        if target is not None:  # before the episodes: an unwritable path would lose them at the end
+            check_output_path(Path(target), what)
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
     rows, frames, steps = [], [], []
     with progress_bar(f"eval {cfg.algo} on {cfg.env}", episodes, enabled=progress) as advance:
@@ -128,8 +132,8 @@ def evaluate(
     }
     if model_quality is not None:
         summary["model_quality"] = _plot_model_quality(np.array(steps, dtype=float), Path(model_quality))
-    if record:
-        write_json(Path(out) if out is not None else run_dir / "eval.json", summary)
+    if json_out is not None:
+        write_json(json_out, summary)
     if render:
         _write_gif(frames, Path(render), fps)
     return summary

@@ -21,7 +21,7 @@ from typing import Any
 import torch
 import yaml
 
-from prudent.errors import CheckpointError
+from prudent.errors import CheckpointError, ConfigError
 
 LINE_END = "\n"  # every progress.csv row; keep_rows rewrites the file in text mode, which yields "\n"
 PROGRESS_COLUMNS = ["env_steps", "episode", "return", "cost", "violation", "cum_violations", "wall_s"]
@@ -41,6 +41,21 @@ def write_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def check_output_path(path: Path, what: str) -> Path:
+    """Make `path`'s folder and check a file can be written there, before the work that fills it;
+    a ConfigError naming `what` and the path otherwise. Returns `path`."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(f"{what} {path}: cannot make its folder ({err.strerror})") from None
+    if path.is_dir():
+        raise ConfigError(f"{what} {path}: is a folder; give a file name")
+    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ConfigError(f"{what} {path}: not writable")
+    return path
 
 
 def write_json(path: Path, data: Any) -> None:
