@@ -77,7 +77,10 @@ def test_eq13_stops_each_rollout_where_its_cumulative_uncertainty_crosses_the_li
     assert r.lengths.tolist() == [2, 5, 0, 10, 3]
     assert r.done.sum(0).tolist() == [1, 1, 0, 1, 1]
     assert r.terminated.sum(0).tolist() == [0, 0, 0, 0, 1] and bool(r.terminated[2, 4])
-    assert r.mean_kl() == pytest.approx(float((kl * r.lengths).sum() / r.lengths.sum()))
+    # the mean uncertainty counts the step that crossed the limit too (rows 0, 1, 2), not the kept ones alone
+    queried = torch.tensor([3, 6, 1, 10, 3])
+    assert r.queried.sum(0).tolist() == queried.tolist()
+    assert r.mean_kl() == pytest.approx(float((kl * queried).sum() / queried.sum()))
     assert float(r.reward[~r.valid].abs().sum()) == 0  # steps past a rollout's end are empty
     fixed = branched_rollouts(_fake_step(kl), _policy, torch.zeros(5, 2), 10, lambda s, a, s2: s[:, 0] * 0,
                               lambda s2: s2[:, 0] < 0, step_limit=4)  # fmt: skip

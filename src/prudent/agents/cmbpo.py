@@ -18,8 +18,10 @@ steps is in (the first quota is `exploration_steps` of pi_0), it
    (`prudent.agents.onpolicy.cpo`) on the union, the constraint's J_c the batch's mean cost per
    step times the episode length (the authors' estimate);
 4. sets the next quota from Eq. 12: alpha = max(1 - d_m / KLbar_k, min_real / B), KLbar_k the mean
-   uncertainty of this epoch's model samples, n_{k+1} = alpha B. (`alpha_rule: kl_ratio` is the
-   authors' code instead: alpha = alpha_0 KLbar_k / KL_0, at least min_real / B.)
+   uncertainty of this epoch's model rollouts over every step the model was asked for (the one
+   that crossed Eq. 13's limit included, as the authors' code averages), n_{k+1} = alpha B.
+   (`alpha_rule: kl_ratio` is the authors' code instead: alpha = alpha_0 KLbar_k / KL_0, at least
+   min_real / B.)
 
 Ablations: `alpha_rule: fixed` keeps alpha_0 (the paper's "no alpha"); `horizon_schedule: [h_start,
 h_end, epochs]` replaces Eq. 13 by a fixed horizon growing linearly over the epochs.

@@ -8,9 +8,9 @@ noise, as the paper), the reward that elite's reward head, the cost and terminat
 known functions. Every step also measures the model's uncertainty D^E_KL(s, a), the mean pairwise
 KL between all E members' Gaussian predictions of the state change (Eq. 11). A rollout keeps a
 step while its cumulative uncertainty, that step included, stays within `kl_limit` (Eq. 13: the
-step that would cross it is not kept), ends after the step that terminates, and ends after
-`max_steps` steps. A rollout that ends without terminating is truncated: its value is
-bootstrapped from its last next state.
+step that would cross it is not kept, though its uncertainty counts in the rollouts' mean), ends
+after the step that terminates, and ends after `max_steps` steps. A rollout that ends without
+terminating is truncated: its value is bootstrapped from its last next state.
 
 `step_limit` replaces the uncertainty rule by a fixed horizon (the ablations' schedules).
 """
@@ -34,8 +34,11 @@ class Rollouts:
     """H x N model steps; rows past a rollout's end have `valid` False (their entries are zeros).
 
     Attributes:
-        obs, next_obs: (H, N, O). act: (H, N, A). logp, reward, cost, kl: (H, N).
-        valid: (H, N) bool, the steps kept. terminated: (H, N) bool, a kept step that terminated.
+        obs, next_obs: (H, N, O). act: (H, N, A). logp, reward, cost: (H, N).
+        kl: (H, N), the uncertainty of every queried step (zero elsewhere).
+        valid: (H, N) bool, the steps kept. queried: (H, N) bool, the steps the model was asked for:
+        the kept ones and the one that crossed the limit. terminated: (H, N) bool, a kept step that
+        terminated.
         done: (H, N) bool, the last kept step of each rollout (terminated or truncated).
     """
 
@@ -47,6 +50,7 @@ class Rollouts:
     next_obs: torch.Tensor
     kl: torch.Tensor
     valid: torch.Tensor
+    queried: torch.Tensor
     terminated: torch.Tensor
     done: torch.Tensor
 
@@ -60,9 +64,11 @@ class Rollouts:
         return int(self.valid.sum())
 
     def mean_kl(self) -> float:
-        """The mean per-step uncertainty over the kept steps (NaN if none were kept)."""
-        kept = self.kl[self.valid]
-        return float(kept.mean()) if kept.numel() else float("nan")
+        """The mean per-step uncertainty over the queried steps, the one that crossed Eq. 13's limit
+        included (as the authors' code averages it): the uncertainty the policy met in the model,
+        not only the part of it that was kept. NaN if nothing was queried."""
+        asked = self.kl[self.queried]
+        return float(asked.mean()) if asked.numel() else float("nan")
 
 
 def ensemble_step(dynamics: EnsembleDynamics, generator: torch.Generator) -> StepFn:
@@ -107,12 +113,14 @@ def branched_rollouts(
         keep = alive & (cum_kl <= kl_limit) if step_limit is None else alive
         terminated = keep & termination_fn(next_obs)
         cost = cost_fn(obs, act, next_obs)
-        steps.append((obs, act, logp, reward, cost, next_obs, kl, keep, terminated))
+        steps.append((obs, act, logp, reward, cost, next_obs, kl, keep, alive, terminated))
         alive = keep & ~terminated
         if not bool(alive.any()):
             break
         obs = torch.where(alive[:, None], next_obs, obs)
-    obs_, act, logp, reward, cost, next_obs, kl, valid, terminated = (torch.stack(x) for x in zip(*steps, strict=True))
+    obs_, act, logp, reward, cost, next_obs, kl, valid, queried, terminated = (
+        torch.stack(x) for x in zip(*steps, strict=True)
+    )
     mask = valid.float()
     done = valid & ~torch.cat([valid[1:], torch.zeros_like(valid[:1])])  # the last kept step
     return Rollouts(
@@ -122,8 +130,9 @@ def branched_rollouts(
         reward=reward * mask,
         cost=cost * mask,
         next_obs=next_obs * mask[..., None],
-        kl=kl * mask,
+        kl=kl * queried.float(),
         valid=valid,
+        queried=queried,
         terminated=terminated,
         done=done,
     )
