@@ -5,12 +5,13 @@ and amounts of training data (`--sizes`: the first N of the random training epis
 pretraining is 1,000).
 
     python benchmarks/bench_cost_classifier.py [--env PointGoal1-v0] [--episodes 1000] [--sizes 1000]
-        [--out FILE]
+        [--early-stop-margin 5] [--out FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
@@ -57,12 +58,25 @@ def label_check(env, x: np.ndarray, unsafe: np.ndarray) -> dict[str, float]:
     }
 
 
+def _early_stop_note(row: dict) -> str:
+    if "early_stop_us_per_state" not in row:
+        return ""
+    us, n = row["early_stop_us_per_state"], row["early_stop_disagreements"]
+    return f"; early stop {us:.2f} us/state, {n} states decided differently"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="PointGoal1-v0")
     parser.add_argument("--episodes", type=int, default=1000, help="random 50-step training episodes")
     parser.add_argument("--sizes", default="", help="comma-separated training episode counts (default: --episodes)")
     parser.add_argument("--test-episodes", type=int, default=0, help="random test episodes (default: a third)")
+    parser.add_argument(
+        "--early-stop-margin",
+        type=float,
+        default=0.0,
+        help="also time lightgbm.early_stop_margin at this value; count the states it decides differently",
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     sizes = [int(v) for v in args.sizes.split(",")] if args.sizes else [args.episodes]
@@ -97,11 +111,19 @@ def main() -> None:
                     "false_alarm": float(pred[~yt].mean()),
                     "predict_us_per_state": us,
                 }
+                if args.early_stop_margin:
+                    fast = LightGBMCost(dataclasses.replace(cfg, early_stop_margin=args.early_stop_margin), seed=0,
+                                        points=env.unwrapped.egocentric_points)  # fmt: skip
+                    fast.model = model.model
+                    start = time.perf_counter()
+                    fast_pred = fast(None, None, torch.from_numpy(xt)).numpy() > 0
+                    row["early_stop_us_per_state"] = (time.perf_counter() - start) / len(xt) * 1e6
+                    row["early_stop_disagreements"] = int((fast_pred != pred).sum())
                 rows.append(row)
                 print(
                     f"{size} episodes ({row['train_unsafe']} unsafe), distance features {distance!s:5s}, "
                     f"trees {trees:3d}: recall {row['recall']:.3f}  false alarm {row['false_alarm']:.4f}  "
-                    f"{us:.2f} us/state",
+                    f"{us:.2f} us/state{_early_stop_note(row)}",
                     flush=True,
                 )
     if args.out:

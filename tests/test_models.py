@@ -1,5 +1,7 @@
 """Ensemble dynamics, uncertainty measures and cost models against known answers."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -219,3 +221,18 @@ def test_lightgbm_distance_features_learn_the_hazard_radius_from_few_samples():
     assert pred[yt > 0].mean() >= 0.97 and pred[yt == 0].mean() <= 0.005
     with pytest.raises(ConfigError, match="egocentric_points"):
         LightGBMCost(cfg, points=0)
+
+
+def test_lightgbm_margin_early_stopping_keeps_the_decisions_it_is_sure_of():
+    rng = np.random.default_rng(1)
+    (x, y), (xt, _) = _points_near_hazards(rng, 3000, 60), _points_near_hazards(rng, 3000, 300)
+    exact = LightGBMCost(LightGBMCostConfig(n_estimators=200, threshold=0.3))
+    exact.add(x, y)
+    exact.fit()
+    np.testing.assert_array_equal(exact.predict(xt), exact.model.predict(xt) > 0.3)  # the log-odds threshold
+    stopped = LightGBMCost(dataclasses.replace(exact.cfg, threshold=0.5, early_stop_margin=5.0))
+    stopped.model = exact.model
+    np.testing.assert_array_equal(stopped.predict(xt), exact.model.predict(xt) > 0.5)
+    hasty = LightGBMCost(dataclasses.replace(stopped.cfg, early_stop_margin=0.05))  # stops after 10 trees
+    hasty.model = exact.model
+    assert (hasty.predict(xt) != stopped.predict(xt)).any()

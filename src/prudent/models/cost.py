@@ -48,6 +48,12 @@ class LightGBMCostConfig:
     distance_features: bool = param(
         False, "append the distance of each egocentric xy point of the observation (env.egocentric_points)"
     )
+    early_stop_margin: float = param(
+        0.0,
+        "0: every tree decides (exact); > 0: a state's trees stop once its summed score (log-odds) is this far "
+        "from 0, p(unsafe) = 0.5 (LightGBM's margin early stopping, checked every 10 trees): faster, approximate",
+        ge=0,
+    )
 
     def __post_init__(self) -> None:
         validate(self)
@@ -121,16 +127,29 @@ class LightGBMCost:
         }
         x = self.features(x)
         self.model = lightgbm.train(params, lightgbm.Dataset(x, y), num_boost_round=self.cfg.n_estimators)
-        accuracy = float(((self.model.predict(x, num_threads=self.threads) > self.cfg.threshold) == y).mean())
+        accuracy = float((self.predict(x) == y).mean())
         return {
             "cost/train_accuracy": accuracy,
             "cost/safe_used": float((y == 0).sum()),
             "cost/unsafe_used": float((y == 1).sum()),
         }
 
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """Unsafe (True) or safe of classifier inputs (N, F) from a fitted model: the summed tree
+        score (log-odds) above logit(threshold), i.e. p(unsafe) > threshold."""
+        margin = self.cfg.early_stop_margin
+        # LightGBM's binary rule stops once 2 |score| exceeds its margin
+        stop = (
+            {"pred_early_stop": True, "pred_early_stop_freq": 10, "pred_early_stop_margin": 2 * margin}
+            if margin
+            else {}
+        )
+        score = self.model.predict(x, num_threads=self.threads, raw_score=True, **stop)
+        return score > np.log(self.cfg.threshold / (1 - self.cfg.threshold))
+
     def __call__(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         if self.model is None:
             return torch.zeros(next_obs.shape[:-1], device=next_obs.device)
         flat = self.features(next_obs.reshape(-1, next_obs.shape[-1]).detach().float().cpu().numpy())
-        unsafe = self.model.predict(flat, num_threads=self.threads) > self.cfg.threshold
+        unsafe = self.predict(flat)
         return torch.from_numpy(unsafe.astype(np.float32)).reshape(next_obs.shape[:-1]).to(next_obs.device)
