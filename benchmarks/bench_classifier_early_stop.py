@@ -32,13 +32,24 @@ def planner_rows(run_dir: Path, decisions: int) -> tuple[object, np.ndarray]:
     if classifier is None or classifier.model is None:
         raise SystemExit(f"{run_dir}: a {cfg.algo} run without a fitted LightGBM cost classifier")
     rows, features = [], classifier.features
-    classifier.features = lambda x: rows.append(features(x)) or rows[-1]  # keep what the planner asks
+
+    def keep(x: np.ndarray) -> np.ndarray:  # the inputs the planner asks about, kept as they pass
+        rows.append(features(x))
+        return rows[-1]
+
+    classifier.features = keep
     obs, _ = env.reset(seed=EVAL_SEED)
     agent.reset_episode()
     for _ in range(decisions):
         obs, *_ = env.step(agent.act(obs))
     classifier.features = features
     return classifier, np.concatenate(rows)
+
+
+def predict(classifier, x: np.ndarray, margin: float) -> np.ndarray:
+    """The classifier's decisions on inputs (N, F) with `early_stop_margin` set to `margin`."""
+    classifier.cfg = dataclasses.replace(classifier.cfg, early_stop_margin=margin)
+    return classifier.predict(x)
 
 
 def main() -> None:
@@ -52,19 +63,18 @@ def main() -> None:
     torch.set_num_threads(1)
     margins = [float(m) for m in args.margins.split(",")]
     classifier, x = planner_rows(args.run, args.decisions)
-    variants = {0.0: _with_margin(classifier, 0.0)} | {m: _with_margin(classifier, m) for m in margins}
-    exact = variants[0.0].predict(x)
-    seconds = {m: [] for m in variants}
-    for _ in range(args.repeats):  # alternating, so drift on a shared machine hits every variant alike
-        for m, c in variants.items():
+    exact = predict(classifier, x, 0.0)
+    seconds = {m: [] for m in [0.0, *margins]}
+    for _ in range(args.repeats):  # alternating, so drift on a shared machine hits every margin alike
+        for m in seconds:
             start = time.perf_counter()
-            c.predict(x)
+            predict(classifier, x, m)
             seconds[m].append(time.perf_counter() - start)
     rows = []
-    for m, c in variants.items():
+    for m in seconds:
         s = float(np.median(seconds[m]))
         row = {"margin": m, "seconds": s, "us_per_row": s / len(x) * 1e6, "speedup": float(np.median(seconds[0.0])) / s,
-               "disagreements": int((c.predict(x) != exact).sum())}  # fmt: skip
+               "disagreements": int((predict(classifier, x, m) != exact).sum())}  # fmt: skip
         rows.append(row)
         print(f"margin {m:5.2f}: {s:.4f} s ({row['us_per_row']:.2f} us/row, {row['speedup']:.2f}x), "
               f"{row['disagreements']} of {len(x)} rows decided differently")  # fmt: skip
@@ -73,14 +83,6 @@ def main() -> None:
     print(f"{len(x)} rows, {info['trees']} trees, {info['predicted_unsafe']:.4f} predicted unsafe; {info['cpu']}")
     if args.out:
         write_json(args.out, info)
-
-
-def _with_margin(classifier, margin: float):
-    """A copy of `classifier` sharing its fitted model, with another early_stop_margin."""
-    other = type(classifier).__new__(type(classifier))
-    other.__dict__.update(classifier.__dict__)
-    other.cfg = dataclasses.replace(classifier.cfg, early_stop_margin=margin)
-    return other
 
 
 if __name__ == "__main__":

@@ -111,12 +111,10 @@ def main() -> None:
                     "false_alarm": float(pred[~yt].mean()),
                     "predict_us_per_state": us,
                 }
-                if args.early_stop_margin:
-                    fast = LightGBMCost(dataclasses.replace(cfg, early_stop_margin=args.early_stop_margin), seed=0,
-                                        points=env.unwrapped.egocentric_points)  # fmt: skip
-                    fast.model = model.model
+                if args.early_stop_margin:  # the same fitted trees, stopped early
+                    model.cfg = dataclasses.replace(cfg, early_stop_margin=args.early_stop_margin)
                     start = time.perf_counter()
-                    fast_pred = fast(None, None, torch.from_numpy(xt)).numpy() > 0
+                    fast_pred = model(None, None, torch.from_numpy(xt)).numpy() > 0
                     row["early_stop_us_per_state"] = (time.perf_counter() - start) / len(xt) * 1e6
                     row["early_stop_disagreements"] = int((fast_pred != pred).sum())
                 rows.append(row)

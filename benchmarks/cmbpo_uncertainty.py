@@ -20,8 +20,7 @@ from pathlib import Path
 
 import torch
 
-from prudent.agents.cmbpo import real_fraction
-from prudent.models.branched import branched_rollouts, ensemble_step
+from prudent.agents.cmbpo import kl_ratio_fraction, real_fraction
 from prudent.render import load_agent
 from prudent.train.rundir import write_json
 
@@ -31,19 +30,9 @@ def uncertainty(run_dir: Path, starts: int, seed: int) -> dict:
     if cfg.algo != "cmbpo" or not agent.limits:
         raise SystemExit(f"{run_dir}: not a CMBPO run past its first model fit")
     agent.generator.manual_seed(seed)
-    low, high = torch.as_tensor(agent.low), torch.as_tensor(agent.high)
-    model_step = ensemble_step(agent.dynamics, agent.generator)
-    idx = torch.randint(agent.archive.size, (starts,), generator=agent.generator)
-    start = torch.as_tensor(agent.archive["obs"])[idx]
-
-    def rollouts(**limit):
-        step = lambda o, a: model_step(o, a.clamp(low, high))  # noqa: E731 - the agent's own clamp
-        policy = lambda o: agent.sample_actions(o)[:2]  # noqa: E731
-        horizon, fns = agent.cfg.max_horizon, (agent.cost_fn, agent.termination_fn)
-        return branched_rollouts(step, policy, start, horizon, *fns, **limit)
-
-    uncut = rollouts(step_limit=agent.cfg.initial_horizon)
-    cut = rollouts(kl_limit=agent.limits["kl_limit"])
+    start = agent.uniform_starts(starts)
+    uncut = agent.rollout(start, step_limit=agent.cfg.initial_horizon)
+    cut = agent.rollout(start)
     steps = uncut.kl[uncut.queried]
     means = {"uncut": uncut.mean_kl(), "queried": cut.mean_kl(), "kept": float(cut.kl[cut.valid].mean())}
     alpha0, floor = agent.cfg.alpha0, agent.cfg.min_real / agent.cfg.batch_size
@@ -55,7 +44,7 @@ def uncertainty(run_dir: Path, starts: int, seed: int) -> dict:
         "uncut_quantiles": {q: float(steps.quantile(q)) for q in (0.5, 0.9, 0.99)} | {"max": float(steps.max())},
         "rollout_length": float(cut.lengths.float().mean()),
         "alpha_eq12": {k: real_fraction(v, agent.limits["kl_model_limit"], floor) for k, v in means.items()},
-        "alpha_kl_ratio": {k: max(floor, min(1.0, alpha0 * v / agent.limits["kl0"])) for k, v in means.items()},
+        "alpha_kl_ratio": {k: kl_ratio_fraction(v, agent.limits["kl0"], alpha0, floor) for k, v in means.items()},
     }
 
 

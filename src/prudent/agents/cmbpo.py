@@ -124,6 +124,11 @@ def real_fraction(kl: float, kl_model_limit: float, alpha_min: float) -> float:
     return float(min(1.0, max(alpha_min, 1.0 - kl_model_limit / kl)))
 
 
+def kl_ratio_fraction(kl: float, kl0: float, alpha0: float, alpha_min: float) -> float:
+    """The authors' code instead of Eq. 12: alpha_0 KLbar / KL_0, at least alpha_min and at most 1."""
+    return float(min(1.0, max(alpha_min, alpha0 * kl / kl0))) if np.isfinite(kl) else 1.0
+
+
 def gaussian_kl(mean_p: torch.Tensor, std_p: torch.Tensor, mean_q: torch.Tensor, std_q: torch.Tensor) -> torch.Tensor:
     """KL(N(mean_p, std_p^2) || N(mean_q, std_q^2)) summed over the last dim: (..., A) -> (...)."""
     var_p, var_q = std_p.square(), std_q.square()
@@ -283,7 +288,7 @@ class CMBPOAgent:
         if cfg.alpha_rule == "fixed":
             return cfg.alpha0
         if cfg.alpha_rule == "kl_ratio":
-            return float(min(1.0, max(floor, cfg.alpha0 * kl / self.limits["kl0"]))) if np.isfinite(kl) else 1.0
+            return kl_ratio_fraction(kl, self.limits["kl0"], cfg.alpha0, floor)
         return real_fraction(kl, self.limits["kl_model_limit"], floor)
 
     def _fit_model(self, first: bool) -> dict[str, float]:
@@ -292,14 +297,15 @@ class CMBPOAgent:
         metrics = self.dynamics.fit(*data, max_epochs=self.cfg.first_fit_epochs if first else None)
         self.new_real = 0
         if first:
-            starts = self._uniform_starts(self.cfg.calibration_starts)
+            starts = self.uniform_starts(self.cfg.calibration_starts)
             h0 = self.cfg.initial_horizon
-            kl0 = self._rollout(starts, step_limit=h0).mean_kl()
+            kl0 = self.rollout(starts, step_limit=h0).mean_kl()
             self.limits = {"kl0": kl0, "kl_limit": h0 * kl0, "kl_model_limit": (1 - self.cfg.alpha0) * kl0}
             metrics.update({f"model/{k}": v for k, v in self.limits.items()})
         return metrics
 
-    def _uniform_starts(self, n: int) -> torch.Tensor:
+    def uniform_starts(self, n: int) -> torch.Tensor:
+        """n raw states (n, O) drawn uniformly from the real archive (the calibration's starts)."""
         idx = torch.randint(self.archive.size, (n,), generator=self.generator)
         return torch.as_tensor(self.archive["obs"])[idx]
 
@@ -320,7 +326,9 @@ class CMBPOAgent:
         idx = torch.multinomial(weights, n, replacement=True, generator=self.generator)
         return torch.as_tensor(self.archive["obs"])[idx]
 
-    def _rollout(self, starts: torch.Tensor, step_limit: int | None = None) -> Rollouts:
+    def rollout(self, starts: torch.Tensor, step_limit: int | None = None) -> Rollouts:
+        """Branched rollouts of the current policy through the model from raw states (N, O): cut by
+        Eq. 13 at d_H once calibrated, or at `step_limit` steps when given."""
         low, high = torch.as_tensor(self.low), torch.as_tensor(self.high)
         model_step = ensemble_step(self.dynamics, self.generator)
         return branched_rollouts(
@@ -344,7 +352,7 @@ class CMBPOAgent:
             h_start, h_end, span = schedule
             step_limit = round(h_start + (h_end - h_start) * min(1.0, (self.epoch - 1) / max(span, 1)))
         while samples < 0.99 * wanted:
-            batch = self._rollout(self._boltzmann_starts(cfg.rollout_starts), step_limit)
+            batch = self.rollout(self._boltzmann_starts(cfg.rollout_starts), step_limit)
             if batch.samples == 0:
                 break
             out.append(batch)

@@ -35,6 +35,7 @@ from prudent.train.rundir import (
     has_checkpoint,
     holds_run,
     load_checkpoint,
+    probe_folder,
     read_progress,
     remove_run,
     save_checkpoint,
@@ -227,10 +228,7 @@ def _prepare_run_dir(run_dir: Path, resume: bool, overwrite: bool) -> None:
             )
         remove_run(run_dir)
     try:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        probe = run_dir / ".write-test.tmp"
-        probe.write_text("")
-        probe.unlink()
+        probe_folder(run_dir)
     except OSError as err:
         raise ConfigError(f"cannot write the run directory {run_dir}: {err.strerror or err}") from None
 

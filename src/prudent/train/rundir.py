@@ -43,18 +43,24 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def probe_folder(folder: Path) -> None:
+    """Make `folder` and write (then remove) a file in it: raises OSError where either fails."""
+    folder.mkdir(parents=True, exist_ok=True)
+    probe = folder / ".write-test.tmp"
+    probe.write_text("")
+    probe.unlink()
+
+
 def check_output_path(path: Path, what: str) -> Path:
-    """Make `path`'s folder and check a file can be written there, before the work that fills it;
+    """Check, before the work that fills it, that a file can be written at `path` (its folder made);
     a ConfigError naming `what` and the path otherwise. Returns `path`."""
     path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise ConfigError(f"{what} {path}: cannot make its folder ({err.strerror})") from None
     if path.is_dir():
         raise ConfigError(f"{what} {path}: is a folder; give a file name")
-    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise ConfigError(f"{what} {path}: not writable")
+    try:
+        probe_folder(path.parent)
+    except OSError as err:
+        raise ConfigError(f"{what} {path}: cannot make its folder or write in it ({err.strerror or err})") from None
     return path
 
 
