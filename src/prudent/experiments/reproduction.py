@@ -21,7 +21,9 @@ summary and table of the runs as they stand, e.g. while they are still running),
 them, e.g. rce-goal's), `--first-episodes N` (measure every run at its first N episodes: runs of
 different lengths compared at one budget, e.g. an ablation beside longer runs) and
 `--first-steps N` (the same cut by real env steps: each run up to the episode that reaches N, as
-`max_env_steps` ends a run; for tasks whose episodes end early).
+`max_env_steps` ends a run; for tasks whose episodes end early) and `--records DIR` (copy each
+measured run's text record, without its checkpoints, to DIR: a folder small enough to commit, from
+which `--summary-only --out DIR` rebuilds the summary, table and figures).
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ from prudent.experiments.sweep import (
     seed_list,
     sweep_overrides,
 )
-from prudent.train.rundir import read_progress, write_atomic, write_json
+from prudent.train.rundir import copy_record, read_progress, write_atomic, write_json
 
 
 @dataclass(frozen=True)
@@ -187,6 +189,10 @@ class Reproduction:
         parser.add_argument("--partial", action="store_true",
                             help="with --summary-only: each (task, method) over the seeds whose runs hold episodes "
                                  "(the table names them), leaving out the runs not started")  # fmt: skip
+        parser.add_argument("--records", type=Path, metavar="DIR",
+                            help="also copy each measured run's text record (config.yaml, progress.csv, "
+                                 "summary.json; no checkpoints) to DIR/runs/...: --summary-only --out DIR "
+                                 "rebuilds the table from it")  # fmt: skip
         parser.add_argument("--first-episodes", type=nonnegative_int, default=0, metavar="N",
                             help="measure every run at its first N episodes (0: all it has)")  # fmt: skip
         parser.add_argument("--first-steps", type=nonnegative_int, default=0, metavar="N",
@@ -265,6 +271,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     ]
     if args.partial and not args.summary_only:
         raise ConfigError("--partial summarises runs as they stand: use it with --summary-only")
+    records = _records_folder(args.records, out)
     missing: list[Path] = []
     if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
         missing = [job[4] for job in jobs if not holds_episodes(job[4])]
@@ -292,6 +299,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         for task in tasks
     }
     jobs = [job for job in jobs if job[4] not in missing]
+    _copy_records(records, out, [job[4] for job in jobs])
     summary = {
         "experiment": rep.id,
         "x_label": rep.x_axis.replace("_", " "),
@@ -323,6 +331,19 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         name = f"curves-{task}.png" if _per_task(rep, tasks) else "curves.png"
         plot_curves(by_method, rep.curves, out / name, limit, rep.x_axis)
     return summary
+
+
+def _records_folder(records: Path | None, out: Path) -> Path | None:
+    """--records, checked before any run: a folder of its own, not --out."""
+    if records is not None and records.resolve() == out.resolve():
+        raise ConfigError(f"--records {records}: is --out itself; give another folder")
+    return records
+
+
+def _copy_records(records: Path | None, out: Path, runs: Sequence[Path]) -> None:
+    """Each run's text record to the same place under `records` as under `out` (nothing if None)."""
+    for run in runs if records is not None else ():
+        copy_record(run, records / run.relative_to(out))
 
 
 @dataclass(frozen=True)

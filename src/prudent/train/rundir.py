@@ -28,6 +28,7 @@ PROGRESS_COLUMNS = ["env_steps", "episode", "return", "cost", "violation", "cum_
 CHECKPOINTS = "checkpoints"
 LATEST, PREVIOUS = "latest.pt", "previous.pt"
 RUN_FILES = ("config.yaml", "progress.csv", "summary.json", "pretrain.json", CHECKPOINTS, "tb")
+RECORD_FILES = ("config.yaml", "progress.csv", "summary.json", "pretrain.json")  # a run's text record
 
 
 def warn(message: str) -> None:
@@ -41,6 +42,20 @@ def write_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def copy_record(run_dir: Path, dest: Path) -> None:
+    """Copy a run's text record (the RECORD_FILES it has: no checkpoints, no TensorBoard events)
+    into `dest`, each file written atomically. Of a progress.csv still being written only its
+    complete rows are copied. `dest` then summarises as the run does (`--summary-only`)."""
+    for name in RECORD_FILES:
+        src = run_dir / name
+        if not src.is_file():
+            continue
+        text = src.read_text()
+        if name == "progress.csv":
+            text = text[: text.rfind(LINE_END) + 1]  # a row half-appended at this moment is left out
+        write_atomic(dest / name, text)
 
 
 def probe_folder(folder: Path) -> None:
