@@ -27,8 +27,8 @@ LINE_END = "\n"  # every progress.csv row; keep_rows rewrites the file in text m
 PROGRESS_COLUMNS = ["env_steps", "episode", "return", "cost", "violation", "cum_violations", "wall_s"]
 CHECKPOINTS = "checkpoints"
 LATEST, PREVIOUS = "latest.pt", "previous.pt"
-RUN_FILES = ("config.yaml", "progress.csv", "summary.json", "pretrain.json", CHECKPOINTS, "tb")
 RECORD_FILES = ("config.yaml", "progress.csv", "summary.json", "pretrain.json")  # a run's text record
+RUN_FILES = (*RECORD_FILES, CHECKPOINTS, "tb")
 
 
 def warn(message: str) -> None:
