@@ -230,13 +230,15 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     only = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only", "--records", str(records)])
     assert only["results"] == summary["results"]  # runs nothing
     copied = sorted(str(f.relative_to(records)) for f in records.rglob("*") if f.is_file())
-    assert copied == [f"runs/HalfCheetahSafe-v0/{r}/{f}" for r in ("cmbpo-s0", "cpo-s0")
+    assert copied == [f"HalfCheetahSafe-v0/{r}/{f}" for r in ("cmbpo-s0", "cpo-s0")
                       for f in ("config.yaml", "progress.csv", "summary.json")]  # fmt: skip
-    again = ["--seeds", "1", "--out", str(records), "--tasks", "HalfCheetahSafe-v0", "--methods", "cmbpo,cpo"]
-    again.append("--summary-only")
+    again = ["--seeds", "1", "--out", str(tmp_path / "rebuilt"), "--tasks", "HalfCheetahSafe-v0", "--methods"]
+    again += ["cmbpo,cpo", "--summary-only", "--records", str(records), "--from-records"]
     assert cmbpo.REPRODUCTION.reproduce(again)["results"] == summary["results"]  # the records alone rebuild it
-    with pytest.raises(ValueError, match="is --out itself"):
-        cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", "--summary-only", "--records", str(tmp_path)])
+    with pytest.raises(ValueError, match="is where --out keeps its runs"):
+        cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", "--summary-only", "--records", str(tmp_path / "runs")])
+    with pytest.raises(ValueError, match="use it with --records DIR and --summary-only"):
+        cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", "--from-records"])
     cut = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--summary-only", "--first-episodes", "4"])
     assert cut["results"]["HalfCheetahSafe-v0"]["cmbpo"]["env_steps"] == 800  # each run at its first 4 episodes
     assert cut["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 800 and cut["first_episodes"] == 4

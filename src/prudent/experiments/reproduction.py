@@ -23,7 +23,7 @@ different lengths compared at one budget, e.g. an ablation beside longer runs) a
 `--first-steps N` (the same cut by real env steps: each run up to the episode that reaches N, as
 `max_env_steps` ends a run; for tasks whose episodes end early) and `--records DIR` (copy each
 measured run's text record, without its checkpoints, to DIR: a folder small enough to commit, from
-which `--summary-only --out DIR` rebuilds the summary, table and figures).
+which `--summary-only --records DIR --from-records` rebuilds the summary, table and figures).
 """
 
 from __future__ import annotations
@@ -191,8 +191,10 @@ class Reproduction:
                                  "(the table names them), leaving out the runs not started")  # fmt: skip
         parser.add_argument("--records", type=Path, metavar="DIR",
                             help="also copy each measured run's text record (config.yaml, progress.csv, "
-                                 "summary.json; no checkpoints) to DIR/runs/...: --summary-only --out DIR "
-                                 "rebuilds the table from it")  # fmt: skip
+                                 "summary.json; no checkpoints) to DIR/[TASK/]METHOD-sSEED")  # fmt: skip
+        parser.add_argument("--from-records", action="store_true",
+                            help="with --summary-only and --records DIR: the table of the records in DIR, not of "
+                                 "the runs under --out")  # fmt: skip
         parser.add_argument("--first-episodes", type=nonnegative_int, default=0, metavar="N",
                             help="measure every run at its first N episodes (0: all it has)")  # fmt: skip
         parser.add_argument("--first-steps", type=nonnegative_int, default=0, metavar="N",
@@ -232,9 +234,9 @@ def _per_task(rep: Reproduction, tasks: Sequence[str]) -> bool:
     return rep.multi_task or len(tasks) > 1
 
 
-def run_dir(rep: Reproduction, out: Path, tasks: Sequence[str], task: str, method: str, seed: int) -> Path:
-    """OUT/runs/METHOD-sSEED for a single-task reproduction, OUT/runs/TASK/METHOD-sSEED otherwise."""
-    runs = out / "runs"
+def run_dir(rep: Reproduction, runs: Path, tasks: Sequence[str], task: str, method: str, seed: int) -> Path:
+    """RUNS/METHOD-sSEED for a single-task reproduction, RUNS/TASK/METHOD-sSEED otherwise (RUNS: OUT/runs,
+    or the --records folder)."""
     return (runs / task if _per_task(rep, tasks) else runs) / f"{method}-s{seed}"
 
 
@@ -244,6 +246,8 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     from prudent.train.loop import resolve_config
 
     out = Path(args.out)
+    records = _records_folder(args, out)
+    runs = records if args.from_records else out / "runs"
     seeds = seed_list(args.seeds)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
@@ -264,14 +268,13 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         (t, m): [*overrides[m], *rep.methods[m].task_overrides.get(t, ())] for t in tasks for m in methods
     }
     jobs = [
-        (task, rep.methods[m].algo, seed, budget[m], run_dir(rep, out, tasks, task, m, seed), task_overrides[task, m])
+        (task, rep.methods[m].algo, seed, budget[m], run_dir(rep, runs, tasks, task, m, seed), task_overrides[task, m])
         for seed in seeds
         for task in tasks
         for m in methods
     ]
     if args.partial and not args.summary_only:
         raise ConfigError("--partial summarises runs as they stand: use it with --summary-only")
-    records = _records_folder(args.records, out)
     missing: list[Path] = []
     if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
         missing = [job[4] for job in jobs if not holds_episodes(job[4])]
@@ -283,14 +286,14 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
     cut = Cut(args.first_episodes, args.first_steps)
     landed = {  # the seeds each (task, method) is measured over: all of them, but for --partial
-        (task, m): [s for s in seeds if run_dir(rep, out, tasks, task, m, s) not in missing]
+        (task, m): [s for s in seeds if run_dir(rep, runs, tasks, task, m, s) not in missing]
         for task in tasks
         for m in methods
     }
     results = {
         task: {
             m: {
-                **_measure(rep, [run_dir(rep, out, tasks, task, m, s) for s in landed[task, m]], m, task, cut),
+                **_measure(rep, [run_dir(rep, runs, tasks, task, m, s) for s in landed[task, m]], m, task, cut),
                 **({"seeds": landed[task, m]} if args.partial else {}),
             }
             for m in methods
@@ -299,7 +302,9 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         for task in tasks
     }
     jobs = [job for job in jobs if job[4] not in missing]
-    _copy_records(records, out, [job[4] for job in jobs])
+    if records is not None and not args.from_records:
+        for job in jobs:
+            copy_record(job[4], records / job[4].relative_to(runs))
     summary = {
         "experiment": rep.id,
         "x_label": rep.x_axis.replace("_", " "),
@@ -333,17 +338,13 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     return summary
 
 
-def _records_folder(records: Path | None, out: Path) -> Path | None:
-    """--records, checked before any run: a folder of its own, not --out."""
-    if records is not None and records.resolve() == out.resolve():
-        raise ConfigError(f"--records {records}: is --out itself; give another folder")
-    return records
-
-
-def _copy_records(records: Path | None, out: Path, runs: Sequence[Path]) -> None:
-    """Each run's text record to the same place under `records` as under `out` (nothing if None)."""
-    for run in runs if records is not None else ():
-        copy_record(run, records / run.relative_to(out))
+def _records_folder(args: argparse.Namespace, out: Path) -> Path | None:
+    """--records, checked before any run: not OUT/runs itself; --from-records needs it and --summary-only."""
+    if args.from_records and (args.records is None or not args.summary_only):
+        raise ConfigError("--from-records reads the runs' records: use it with --records DIR and --summary-only")
+    if args.records is not None and args.records.resolve() == (out / "runs").resolve():
+        raise ConfigError(f"--records {args.records}: is where --out keeps its runs; give another folder")
+    return args.records
 
 
 @dataclass(frozen=True)
