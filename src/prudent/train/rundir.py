@@ -47,7 +47,7 @@ def write_atomic(path: Path, text: str) -> None:
 def copy_record(run_dir: Path, dest: Path) -> None:
     """Copy a run's text record (the RECORD_FILES it has: no checkpoints, no TensorBoard events)
     into `dest`, each file written atomically. Of a progress.csv still being written only its
-    complete rows are copied. `dest` then summarises as the run does (`--summary-only`)."""
+    complete rows are copied. `dest` then summarises as the run does (`prudent reproduce --from-records`)."""
     for name in RECORD_FILES:
         src = run_dir / name
         if not src.is_file():
