@@ -24,9 +24,17 @@ its mean: no sampled noise), `fast` (mean-1 and warm-2). `--steps N` cuts every 
 episode after N decisions (the same cut for every option; the planner still plans for the whole
 episode's cost).
 
+`--fixed-states` measures the plans instead of the episodes, paired and without the episodes'
+spread: the reference planner runs `--seeds` episodes (cut at `--steps`), and every option then
+plans along those same states in order (its own warm start carried from state to state); each
+plan (H, A) is scored by the reference's own objective under the frozen model (its return, and
+its cost against the threshold, averaged over `--replicas` particle sets drawn the same for every
+option at a state). The reference planned again from a second planner seed (`paper, seed 1`)
+shows how far two plans of equal quality differ.
+
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--planner preset|A|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
-        [--json docs/results/raw/plan-quality.json]
+        [--json docs/results/raw/plan-quality.json] [--fixed-states [--replicas 32]]
 """
 
 from __future__ import annotations
@@ -44,6 +52,7 @@ from prudent.agents import algo_spec
 from prudent.errors import ConfigError
 from prudent.experiments import cap_halfcheetah, rce_goal
 from prudent.planning.precision import cpu_info
+from prudent.planning.rollout import rollout_scores
 from prudent.seeding import derive_seed
 from prudent.train.loop import load_run_config, resolve_config, train
 from prudent.train.rundir import CHECKPOINTS, has_checkpoint, load_checkpoint
@@ -92,6 +101,7 @@ PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifie
         "agent.planner.epsilon=0",  # every iteration run, as timed against OmniSafe
     ],
 }
+PLANNER_SEED = 4242  # --fixed-states: planner k draws its candidates from derive_seed(PLANNER_SEED, k)
 EVAL_SEED = 777  # episode resets: derive_seed(EVAL_SEED, seed), never a training reset (--eval-seed: others)
 
 
@@ -152,6 +162,30 @@ def episode(agent, env, seed: int, max_steps: int = 0) -> dict:
     }
 
 
+def frozen_agent(task: str, run_dir: Path, option: str, threads: int, planner: list[str], seed: int | None = None):
+    """The task's agent with `option` on the reference `planner`, its model loaded from `run_dir`
+    (never refit); its planner's random stream the checkpoint's, or drawn from `seed` if given.
+    Returns (agent, env, agent config)."""
+    algo, env_id, overrides = TASKS[task]
+    options = [*overrides, *planner, *OPTIONS[option], f"agent.threads={threads}"]
+    cfg, agent_cfg = resolve_config(algo, env_id, overrides=options)
+    env = envs.make(env_id, **cfg.env_kwargs)
+    agent = algo_spec(algo).make_agent(env, agent_cfg, 0)
+    checkpoint, _ = load_checkpoint(run_dir / CHECKPOINTS)
+    agent.load_state_dict(checkpoint["agent"])
+    if seed is not None:
+        agent.generator.manual_seed(derive_seed(PLANNER_SEED, seed))
+    return agent, env, agent_cfg
+
+
+def decision_gflop(agent, agent_cfg, candidates: float) -> float:
+    """Model GFLOP of a decision that scores `candidates` sequences."""
+    p = agent_cfg.planner
+    members = agent.dynamics.cfg.elites or agent.dynamics.cfg.members
+    rows_per_candidate = members * (p.rollout.particles if p.rollout.propagation == "ts" else 1)
+    return candidates * p.horizon * rows_per_candidate * model_flops_per_row(agent) / 1e9
+
+
 def measure(
     task: str,
     run_dir: Path,
@@ -162,28 +196,140 @@ def measure(
     max_steps: int = 0,
     eval_seed: int = EVAL_SEED,
 ) -> dict:
-    algo, env_id, overrides = TASKS[task]
-    options = [*overrides, *planner, *OPTIONS[option], f"agent.threads={threads}"]
-    cfg, agent_cfg = resolve_config(algo, env_id, overrides=options)
-    env = envs.make(env_id, **cfg.env_kwargs)
-    agent = algo_spec(algo).make_agent(env, agent_cfg, 0)
-    checkpoint, _ = load_checkpoint(run_dir / CHECKPOINTS)
-    agent.load_state_dict(checkpoint["agent"])
+    agent, env, agent_cfg = frozen_agent(task, run_dir, option, threads, planner)
     rows = [episode(agent, env, derive_seed(eval_seed, s), max_steps) for s in range(seeds)]
-    p = agent_cfg.planner
-    members = agent.dynamics.cfg.elites or agent.dynamics.cfg.members
-    rows_per_candidate = members * (p.rollout.particles if p.rollout.propagation == "ts" else 1)
     candidates = float(np.mean([r["candidates"] for r in rows]))
     return {
         "episodes": rows,
         "plan_s": float(np.mean([r["plan_s"] for r in rows])),
         "candidates": candidates,
-        "gflop": candidates * p.horizon * rows_per_candidate * model_flops_per_row(agent) / 1e9,
+        "gflop": decision_gflop(agent, agent_cfg, candidates),
         "return": float(np.mean([r["return"] for r in rows])),
         "return_std": float(np.std([r["return"] for r in rows])),
         "cost": float(np.mean([r["cost"] for r in rows])),
         "violations": int(sum(r["violation"] for r in rows)),
     }
+
+
+def reference_states(agent, env, seeds: int, max_steps: int, eval_seed: int) -> list[list[np.ndarray]]:
+    """The observations at every decision of the reference planner's episodes, one list per episode."""
+    paths = []
+    for s in range(seeds):
+        obs, _ = env.reset(seed=derive_seed(eval_seed, s))
+        agent.reset_episode()
+        path, t, done = [], 0, False
+        while not done:
+            path.append(obs)
+            obs, _, terminated, truncated, _ = env.step(agent.act(obs))
+            t += 1
+            done = terminated or truncated or t == max_steps
+        paths.append(path)
+    return paths
+
+
+@torch.no_grad()
+def plan_score(judge, obs: torch.Tensor, plan: torch.Tensor, replicas: int, seed: int) -> tuple[float, float]:
+    """The reference planner's own objective for one plan (H, A) from obs (O,): its planned return
+    and cost under the frozen model, averaged over `replicas` independent particle sets (drawn from
+    `seed`, the same for every option at a state: common random numbers)."""
+    p = judge.cfg.planner
+    sampled = p.rollout.propagation == "ts" and p.rollout.noise and judge.dynamics.probabilistic
+    candidates = plan.to(judge.device).expand(replicas if sampled else 1, -1, -1)
+    generator = torch.Generator(device=judge.device).manual_seed(seed)
+    returns, costs = rollout_scores(
+        judge.dynamics,
+        judge.planning_weights(),
+        obs,
+        candidates,
+        judge.fns,
+        p.rollout,
+        generator,
+        judge.kappa.kappa,
+        judge.episode_scale,
+    )
+    return float(returns.mean()), float(costs.mean())
+
+
+def measure_objective(
+    task: str,
+    run_dir: Path,
+    options: list[str],
+    seeds: int,
+    threads: int,
+    planner: list[str],
+    max_steps: int,
+    eval_seed: int,
+    replicas: int,
+) -> dict:
+    """Plan quality at fixed states: every option plans along the reference planner's own episodes
+    (its warm start carried from state to state as in an episode), and each plan is scored by the
+    reference's objective under the frozen model (`plan_score`), paired state by state. The
+    reference planned again from another planner seed (`paper, seed 1`) gives the spread of plans
+    that are equal by construction."""
+    judge, env, _ = frozen_agent(task, run_dir, "paper", threads, planner)
+    paths = reference_states(judge, env, seeds, max_steps, eval_seed)
+    threshold = judge.threshold if judge.cfg.planner.rule == "constrained" else None
+    runs = [("paper", "paper", 0), ("paper, seed 1", "paper", 1)] + [(o, o, 0) for o in options if o != "paper"]
+    scores: dict[str, dict] = {}
+    for name, option, planner_seed in runs:
+        agent, _, agent_cfg = frozen_agent(task, run_dir, option, threads, planner, seed=planner_seed)
+        agent.plan_metrics()
+        rows = []
+        for path in paths:
+            agent.reset_episode()
+            for obs in path:
+                agent.act(obs)
+                state = torch.as_tensor(obs, dtype=torch.float32, device=judge.device)
+                rows.append(plan_score(judge, state, agent.last_plan.plan, replicas, seed=len(rows)))
+        plans = agent.plan_metrics()
+        ret, cost = np.array(rows).T
+        scores[name] = {
+            "plan_s": plans["time/plan_s"],
+            "candidates": plans["plan/candidates"],
+            "gflop": decision_gflop(agent, agent_cfg, plans["plan/candidates"]),
+            "planned_return": ret.tolist(),
+            "planned_cost": cost.tolist(),
+        }
+    base_ret = np.array(scores["paper"]["planned_return"])
+    base_ok = np.array(scores["paper"]["planned_cost"]) <= threshold if threshold is not None else None
+    for s in scores.values():
+        ret, cost = np.array(s.pop("planned_return")), np.array(s.pop("planned_cost"))
+        diff = ret - base_ret
+        s.update(
+            {
+                "states": len(ret),
+                "return": float(ret.mean()),
+                "return_diff": float(diff.mean()),
+                "return_diff_se": float(diff.std(ddof=1) / np.sqrt(len(diff))),
+                "return_vs_paper": float(ret.mean() / base_ret.mean()),
+                "cost": float(cost.mean()),
+            }
+        )
+        if threshold is not None:
+            ok = cost <= threshold
+            s["feasible"] = float(ok.mean())
+            s["lost_feasibility"] = int((base_ok & ~ok).sum())  # the reference's plan feasible there, this one not
+    return scores
+
+
+def objective_table(result: dict) -> list[str]:
+    lines = [
+        "| task | option | s / decision | GFLOP / decision | FLOPs vs paper | planned return | vs paper "
+        "| paired difference ± s.e. | planned cost | feasible plans | feasibility lost |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for task, options in result["tasks"].items():
+        base = options["paper"]
+        for name, m in options.items():
+            feasible = f"{m['feasible']:.3f}" if "feasible" in m else "-"
+            lost = f"{m['lost_feasibility']} of {m['states']}" if "lost_feasibility" in m else "-"
+            lines.append(
+                f"| {task} | {name} | {m['plan_s']:.4f} | {m['gflop']:.3f} | {m['gflop'] / base['gflop']:.2f} "
+                f"| {m['return']:.3f} | {m['return_vs_paper']:.4f} "
+                f"| {m['return_diff']:+.4f} ± {m['return_diff_se']:.4f} "
+                f"| {m['cost']:.3f} | {feasible} | {lost} |"
+            )
+    return lines
 
 
 def table(result: dict) -> list[str]:
@@ -216,6 +362,12 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path("runs/plan-quality"))
     parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument(
+        "--fixed-states",
+        action="store_true",
+        help="score every option's plans at the reference's own episode states under the model (paired)",
+    )
+    parser.add_argument("--replicas", type=int, default=32, help="--fixed-states: particle sets per plan score")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override, every run")
     args = parser.parse_args()
     tasks, options = args.tasks.split(","), args.options.split(",")
@@ -238,6 +390,7 @@ def main() -> None:
         "steps": args.steps or "whole episodes",
         "model": str(args.model) if args.model else "trained by the benchmark",
         "eval_seed": args.eval_seed,
+        "measure": "plans at fixed states" if args.fixed_states else "episodes",
         "tasks": {},
     }
     for task in tasks:
@@ -246,6 +399,20 @@ def main() -> None:
             if args.model
             else trained_model(task, args.out, args.train_episodes, args.threads)
         )
+        if args.fixed_states:
+            result["replicas"] = args.replicas
+            result["tasks"][task] = measure_objective(
+                task,
+                run_dir,
+                options,
+                args.seeds,
+                args.threads,
+                PLANNERS[args.planner],
+                args.steps,
+                args.eval_seed,
+                args.replicas,
+            )
+            continue
         result["tasks"][task] = {}
         for option in options:
             result["tasks"][task][option] = measure(
@@ -257,7 +424,7 @@ def main() -> None:
                 ),
                 flush=True,
             )
-    lines = table(result)
+    lines = objective_table(result) if args.fixed_states else table(result)
     print("\n".join(lines))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
