@@ -19,7 +19,9 @@ environment and preset instead of training one (e.g. a finished run of `prudent 
 rce-goal`). Options modify it: `paper` (the reference itself, plain CEM, every iteration),
 `warm-2` (2 iterations after a warm start), `icem` (coloured noise beta 2, 30% of the elites kept
 and shifted, the population shrinking by 1.25 per iteration), `icem-white` (the same with white
-noise), `converged` (stop once the elite variance is under 0.01), `mean-1` (one particle a member,
+noise), `converged` (stop once the elite variance is under 0.01), `warm-4` (4 iterations after a warm
+start), `icem-white-warm-4` (both), `icem-white-decay-2` (icem-white, the population halving per
+iteration), `half-samples` (half the samples per iteration), `mean-1` (one particle a member,
 its mean: no sampled noise), `fast` (mean-1 and warm-2). `--steps N` cuts every evaluation
 episode after N decisions (the same cut for every option; the planner still plans for the whole
 episode's cost).
@@ -76,6 +78,19 @@ OPTIONS: dict[str, list[str]] = {
         "agent.planner.shift_elites=true",
     ],
     "converged": ["agent.planner.epsilon=0.01"],
+    "warm-4": ["agent.planner.warm_iterations=4"],
+    "icem-white-warm-4": [  # icem-white, and 4 iterations after a warm start
+        "agent.planner.keep_elites=0.3",
+        "agent.planner.population_decay=1.25",
+        "agent.planner.shift_elites=true",
+        "agent.planner.warm_iterations=4",
+    ],
+    "icem-white-decay-2": [  # icem-white with the population halving per iteration
+        "agent.planner.keep_elites=0.3",
+        "agent.planner.population_decay=2.0",
+        "agent.planner.shift_elites=true",
+    ],
+    "half-samples": ["agent.planner.samples=250"],
     "mean-1": ["agent.planner.rollout.particles=1", "agent.planner.rollout.noise=false"],  # each member's mean
     "fast": [  # mean-1 and warm-2 together
         "agent.planner.rollout.particles=1",
