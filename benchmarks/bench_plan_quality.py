@@ -21,7 +21,9 @@ rce-goal`). Options modify it: `paper` (the reference itself, plain CEM, every i
 and shifted, the population shrinking by 1.25 per iteration), `icem-white` (the same with white
 noise), `converged` (stop once the elite variance is under 0.01), `warm-4` (4 iterations after a warm
 start), `icem-white-warm-4` (both), `icem-white-decay-2` (icem-white, the population halving per
-iteration), `half-samples` (half the samples per iteration), `mean-1` (one particle a member,
+iteration), `half-samples` (half the samples per iteration), `crn` (every candidate meets the same
+sampled particle noise: common random numbers), `crn-1` (crn with one sampled particle a member),
+`mean-1` (one particle a member,
 its mean: no sampled noise), `fast` (mean-1 and warm-2). `--steps N` cuts every evaluation
 episode after N decisions (the same cut for every option; the planner still plans for the whole
 episode's cost).
@@ -91,6 +93,8 @@ OPTIONS: dict[str, list[str]] = {
         "agent.planner.shift_elites=true",
     ],
     "half-samples": ["agent.planner.samples=250"],
+    "crn": ["agent.planner.rollout.common_noise=true"],  # the same particle draws for every candidate
+    "crn-1": ["agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=1"],  # and one a member
     "mean-1": ["agent.planner.rollout.particles=1", "agent.planner.rollout.noise=false"],  # each member's mean
     "fast": [  # mean-1 and warm-2 together
         "agent.planner.rollout.particles=1",

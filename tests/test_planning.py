@@ -147,6 +147,29 @@ def test_ensemble_mean_dynamics_step_the_members_mean_and_score_each_candidate_o
     assert torch.equal(cost, torch.full((N,), 2.0))  # x = 2, 4, 6: unsafe after steps 2 and 3
 
 
+def test_common_noise_gives_every_candidate_the_same_particle_draws():
+    """x grows by member + 1 plus |a| times the sampled noise (MockDynamics' std is |a|), so the
+    return of candidate n is 2 H + |a_n| Z_n, Z_n its rows' mean summed noise. Under common random
+    numbers every candidate meets the same draws: Z_n is one number; drawn per candidate, it is not."""
+    E, P, N, H = 3, 4, 5, 6
+    values = torch.tensor([0.1, 0.2, 0.4, 0.8, 1.0])
+    actions = values.view(N, 1, 1).expand(N, H, 2)
+    step = lambda s, a, s2: s2[..., 0] - s[..., 0]  # noqa: E731
+    fns = RolloutFunctions(reward=step, cost=step)
+
+    def scores(common, members=E):
+        cfg = RolloutConfig(propagation="ts", particles=P, noise=True, common_noise=common, cost_reduce="max")
+        gen = torch.Generator().manual_seed(3)
+        return rollout_scores(MockDynamics(), mock_weights(members), torch.zeros(2), actions, fns, cfg, gen)
+
+    common, independent = ((scores(c)[0] - 2.0 * H) / values for c in (True, False))
+    assert torch.allclose(common, common[0].expand(N), atol=1e-5) and abs(float(common[0])) > 1e-3
+    assert float(independent.std()) > 0.05
+    # one member: the P particles of a candidate still draw apart, so their max step is above their mean
+    ret, cost = scores(True, members=1)
+    assert bool((cost > ret + 1e-3).all())
+
+
 def test_cap_penalty_lands_on_its_own_candidate():
     E, P, N, H = 3, 4, 6, 3
     values = torch.tensor([0.05, 0.9, 0.3, 0.0, 0.7, 0.15])

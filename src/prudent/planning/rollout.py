@@ -6,7 +6,9 @@ O observation, A action, R = P * N rows per member.
 Row layout: member e, row r = p * N + n holds particle p of candidate n, so a per-row tensor
 (E, R) reshapes to (E, P, N) and reduces over dims (0, 1) to one value per candidate. With
 `propagation="ts"` every particle keeps its member for the whole horizon (TS-infinity, PETS) and
-Gaussian heads add their predicted noise; with `propagation="mean"` all members predict from the
+Gaussian heads add their predicted noise (with `common_noise`, particle p of every candidate
+takes the same standard-normal draw at each step, so candidates are compared under common random
+numbers); with `propagation="mean"` all members predict from the
 same state and the next state is their mean (the MPC-CEM baseline's ensemble-mean dynamics).
 
 Objectives (RCE Eq. 3 and CAP Sec. 4.3):
@@ -45,6 +47,9 @@ class RolloutConfig:
     propagation: Literal["ts", "mean"] = param("ts", "trajectory sampling per member, or ensemble-mean dynamics")
     particles: int = param(4, "P, particles per planning member (TS); 1 = each candidate through every member", ge=1)
     noise: bool = param(True, "sample the Gaussian head's predicted noise in TS")
+    common_noise: bool = param(
+        False, "TS noise: one draw per member, particle and step, shared by all candidates (common random numbers)"
+    )
     reward_discount: float = param(1.0, "gamma of the planned return", gt=0, le=1)
     cost_mode: Literal["sum", "episode", "episode_prefix"] = param(
         "sum", "discounted sum; step mean extrapolated to an episode; the same over the worst prefix"
@@ -94,7 +99,11 @@ def rollout_scores(
         mean, std = dynamics.predict(state, act, weights)
         delta = mean[..., :O]
         if cfg.propagation == "ts" and cfg.noise and dynamics.probabilistic:
-            noise = torch.randn(delta.shape, generator=generator, device=delta.device)
+            if cfg.common_noise:  # row p * N + n takes particle p's draw, whatever its candidate n
+                noise = torch.randn((E, P, 1, O), generator=generator, device=delta.device).expand(E, P, N, O)
+                noise = noise.reshape(E, P * N, O)
+            else:
+                noise = torch.randn(delta.shape, generator=generator, device=delta.device)
             delta = delta + std[..., :O] * noise
         nxt = state + delta
         if cfg.propagation == "mean":  # every member's copy holds the same state: score one copy
