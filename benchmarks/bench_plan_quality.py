@@ -21,7 +21,9 @@ rce-goal`). Options modify it: `paper` (the reference itself, plain CEM, every i
 and shifted, the population shrinking by 1.25 per iteration), `icem-white` (the same with white
 noise), `converged` (stop once the elite variance is under 0.01), `warm-4` (4 iterations after a warm
 start), `icem-white-warm-4` (both), `icem-white-decay-2` (icem-white, the population halving per
-iteration), `half-samples` (half the samples per iteration), `crn` (every candidate meets the same
+iteration), `icem-warm-4`, `icem-decay-2` and `icem-half` (icem with 4 iterations after a warm
+start, the population halving, or half the samples), `half-samples` (half the samples per
+iteration), `crn` (every candidate meets the same
 sampled particle noise: common random numbers), `crn-1` (crn with one sampled particle a member),
 `mean-1` (one particle a member,
 its mean: no sampled noise), `fast` (mean-1 and warm-2). `--steps N` cuts every evaluation
@@ -65,15 +67,16 @@ TASKS: dict[str, tuple[str, str, list[str]]] = {  # task: (algorithm, env, train
     "cap": ("cap", "HalfCheetahVelocity-v0", cap_halfcheetah.PRESETS["cpu"]),
     "rce": ("rce", "PointGoal1-v0", [*rce_goal.PRESETS["cpu"]["all"], *rce_goal.PRESETS["cpu"]["rce"]]),
 }
+ICEM_OVERRIDES = [  # iCEM's published defaults
+    "agent.planner.noise_beta=2.0",
+    "agent.planner.keep_elites=0.3",
+    "agent.planner.population_decay=1.25",
+    "agent.planner.shift_elites=true",
+]
 OPTIONS: dict[str, list[str]] = {
     "paper": [],
     "warm-2": ["agent.planner.warm_iterations=2"],
-    "icem": [
-        "agent.planner.noise_beta=2.0",
-        "agent.planner.keep_elites=0.3",
-        "agent.planner.population_decay=1.25",
-        "agent.planner.shift_elites=true",
-    ],
+    "icem": ICEM_OVERRIDES,
     "icem-white": [  # iCEM's elite keeping and shrinking population with white noise: isolates the noise
         "agent.planner.keep_elites=0.3",
         "agent.planner.population_decay=1.25",
@@ -92,6 +95,9 @@ OPTIONS: dict[str, list[str]] = {
         "agent.planner.population_decay=2.0",
         "agent.planner.shift_elites=true",
     ],
+    "icem-warm-4": [*ICEM_OVERRIDES, "agent.planner.warm_iterations=4"],
+    "icem-decay-2": [*ICEM_OVERRIDES, "agent.planner.population_decay=2.0"],
+    "icem-half": [*ICEM_OVERRIDES, "agent.planner.samples=250"],
     "half-samples": ["agent.planner.samples=250"],
     "crn": ["agent.planner.rollout.common_noise=true"],  # the same particle draws for every candidate
     "crn-1": ["agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=1"],  # and one a member
