@@ -48,6 +48,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -337,40 +338,40 @@ def measure_objective(
     return scores
 
 
-def objective_table(result: dict) -> list[str]:
-    lines = [
-        "| task | option | s / decision | GFLOP / decision | FLOPs vs paper | planned return | vs paper "
-        "| paired difference ± s.e. | planned cost | feasible plans | feasibility lost |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for task, options in result["tasks"].items():
-        base = options["paper"]
-        for name, m in options.items():
-            feasible = f"{m['feasible']:.3f}" if "feasible" in m else "-"
-            lost = f"{m['lost_feasibility']} of {m['states']}" if "lost_feasibility" in m else "-"
-            lines.append(
-                f"| {task} | {name} | {m['plan_s']:.4f} | {m['gflop']:.3f} | {m['gflop'] / base['gflop']:.2f} "
-                f"| {m['return']:.3f} | {m['return_vs_paper']:.4f} "
-                f"| {m['return_diff']:+.4f} ± {m['return_diff_se']:.4f} "
-                f"| {m['cost']:.3f} | {feasible} | {lost} |"
-            )
-    return lines
+Column = tuple[str, Callable[[dict, dict], str]]  # header, cell from (option's figures, the paper's)
+WORK: tuple[Column, ...] = (
+    ("s / decision", lambda m, base: f"{m['plan_s']:.4f}"),
+    ("GFLOP / decision", lambda m, base: f"{m['gflop']:.3f}"),
+)
+EPISODE_COLUMNS: tuple[Column, ...] = (
+    *WORK,
+    ("speed-up vs paper", lambda m, base: f"{base['plan_s'] / m['plan_s']:.2f}x"),
+    ("return", lambda m, base: f"{m['return']:.1f} ± {m['return_std']:.1f}"),
+    ("return vs paper", lambda m, base: f"{m['return'] / base['return']:.3f}"),
+    ("cost", lambda m, base: f"{m['cost']:.2f}"),
+    ("violations", lambda m, base: f"{m['violations']} of {len(m['episodes'])}"),
+)
+PLAN_COLUMNS: tuple[Column, ...] = (
+    *WORK,
+    ("FLOPs vs paper", lambda m, base: f"{m['gflop'] / base['gflop']:.2f}"),
+    ("planned return", lambda m, base: f"{m['return']:.3f}"),
+    ("vs paper", lambda m, base: f"{m['return_vs_paper']:.4f}"),
+    ("paired difference ± s.e.", lambda m, base: f"{m['return_diff']:+.4f} ± {m['return_diff_se']:.4f}"),
+    ("planned cost", lambda m, base: f"{m['cost']:.3f}"),
+    ("feasible plans", lambda m, base: f"{m['feasible']:.3f}" if "feasible" in m else "-"),
+    (
+        "feasibility lost",
+        lambda m, base: f"{m['lost_feasibility']} of {m['states']}" if "lost_feasibility" in m else "-",
+    ),
+)
 
 
-def table(result: dict) -> list[str]:
-    lines = [
-        "| task | option | s / decision | GFLOP / decision | speed-up vs paper | return | return vs paper | cost "
-        "| violations |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
+def markdown_table(result: dict, columns: tuple[Column, ...]) -> list[str]:
+    """One line per task and option, the cells from `columns`; ratios are to the option `paper`."""
+    lines = ["| task | option | " + " | ".join(h for h, _ in columns) + " |", "| --- " * (len(columns) + 2) + "|"]
     for task, options in result["tasks"].items():
-        base = options["paper"]
         for name, m in options.items():
-            lines.append(
-                f"| {task} | {name} | {m['plan_s']:.4f} | {m['gflop']:.3f} | {base['plan_s'] / m['plan_s']:.2f}x "
-                f"| {m['return']:.1f} ± {m['return_std']:.1f} | {m['return'] / base['return']:.3f} "
-                f"| {m['cost']:.2f} | {m['violations']} of {len(m['episodes'])} |"
-            )
+            lines.append(f"| {task} | {name} | " + " | ".join(cell(m, options["paper"]) for _, cell in columns) + " |")
     return lines
 
 
@@ -449,7 +450,7 @@ def main() -> None:
                 ),
                 flush=True,
             )
-    lines = objective_table(result) if args.fixed_states else table(result)
+    lines = markdown_table(result, PLAN_COLUMNS if args.fixed_states else EPISODE_COLUMNS)
     print("\n".join(lines))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
