@@ -51,6 +51,26 @@ def test_presets_differ_where_the_papers_do():
     assert mpc_cem.planner.rollout.propagation == "mean" and mpc_cem.planner.cost_penalty == 500.0
 
 
+def test_the_fast_rce_planner_changes_only_how_candidates_are_sampled():
+    """configs/fast/rce.yaml (planner-bench.md): iCEM with half the samples; the model, the
+    objective, the elite rule and the iterations stay the paper's."""
+    _, paper = resolve_config("rce", "PointGoal1-v0")
+    _, fast = resolve_config("rce", "PointGoal1-v0", CONFIG_DIR / "fast" / "rce.yaml")
+    changed = {
+        k: (getattr(paper.planner, k), getattr(fast.planner, k))
+        for k in vars(paper.planner)
+        if getattr(paper.planner, k) != getattr(fast.planner, k)
+    }
+    assert changed == {
+        "samples": (500, 250),
+        "noise_beta": (0.0, 2.0),
+        "keep_elites": (0.0, 0.3),
+        "population_decay": (1.0, 1.25),
+        "shift_elites": (False, True),
+    }
+    assert vars(paper.dynamics) == vars(fast.dynamics) and paper.cost_model == fast.cost_model
+
+
 def agent_with_random_data(algo, steps, seed=0, overrides=()):
     """A tiny MPC agent that has observed `steps` random transitions; returns (env, agent, last obs)."""
     _, acfg = resolve_config(algo, "ToyPointHazard-v0", overrides=[*TINY[2:], *overrides])
