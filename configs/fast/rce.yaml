@@ -1,8 +1,9 @@
 # A cheaper RCE planner (overrides for `prudent train rce ENV --config configs/fast/rce.yaml`):
 # iCEM's settings (coloured noise beta 2, 30% of the elites kept into the next iteration and
 # shifted into the next decision, the population shrinking by 1.25 per iteration) with 250
-# samples instead of the paper's 500. Measured on a frozen PointGoal1 RCE model at 300 fixed
+# samples instead of the paper's 500. Measured on frozen PointGoal1 RCE models at 300 fixed
 # states (docs/results/planner-bench.md, "At size D on RCE, at fixed states"): 3.7x fewer model
-# FLOPs, 3.1-3.5x less time a decision, planned return 5.4% above the paper's planner's.
+# FLOPs, 3.1-3.5x less time a decision, planned return 2.9-5.4% above the paper's planner's
+# (two frozen models, 300 states each).
 agent:
   planner: {samples: 250, noise_beta: 2.0, keep_elites: 0.3, population_decay: 1.25, shift_elites: true}
