@@ -154,7 +154,10 @@ def test_common_noise_gives_every_candidate_the_same_particle_draws():
     E, P, N, H = 3, 4, 5, 6
     values = torch.tensor([0.1, 0.2, 0.4, 0.8, 1.0])
     actions = values.view(N, 1, 1).expand(N, H, 2)
-    step = lambda s, a, s2: s2[..., 0] - s[..., 0]  # noqa: E731
+
+    def step(s, a, s2):
+        return s2[..., 0] - s[..., 0]
+
     fns = RolloutFunctions(reward=step, cost=step)
 
     def scores(common, members=E):

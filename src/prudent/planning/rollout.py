@@ -8,8 +8,8 @@ Row layout: member e, row r = p * N + n holds particle p of candidate n, so a pe
 `propagation="ts"` every particle keeps its member for the whole horizon (TS-infinity, PETS) and
 Gaussian heads add their predicted noise (with `common_noise`, particle p of every candidate
 takes the same standard-normal draw at each step, so candidates are compared under common random
-numbers); with `propagation="mean"` all members predict from the
-same state and the next state is their mean (the MPC-CEM baseline's ensemble-mean dynamics).
+numbers); with `propagation="mean"` all members predict from the same state and the next state
+is their mean (the MPC-CEM baseline's ensemble-mean dynamics).
 
 Objectives (RCE Eq. 3 and CAP Sec. 4.3):
 - return of a candidate: sum_t gamma^t of the step reward averaged over its E * P particles;
