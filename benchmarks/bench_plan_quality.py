@@ -17,18 +17,16 @@ the paper's RCE planner, 500 samples, 8 iterations, horizon 8, every iteration r
 preset's network). `--model RUN_DIR` plans with an existing run of the task's algorithm,
 environment and preset instead of training one (e.g. a finished run of `prudent reproduce
 rce-goal`). Options modify it: `paper` (the reference itself, plain CEM, every iteration),
-`warm-2` (2 iterations after a warm start), `icem` (coloured noise beta 2, 30% of the elites kept
-and shifted, the population shrinking by 1.25 per iteration), `icem-white` (the same with white
-noise), `converged` (stop once the elite variance is under 0.01), `warm-4` (4 iterations after a warm
-start), `icem-white-warm-4` (both), `icem-white-decay-2` (icem-white, the population halving per
-iteration), `icem-warm-4`, `icem-decay-2` and `icem-half` (icem with 4 iterations after a warm
-start, the population halving, or half the samples), `half-samples` (half the samples per
-iteration), `crn` (every candidate meets the same
+`warm-2` and `warm-4` (2 or 4 iterations after a warm start), `icem` (coloured noise beta 2, 30%
+of the elites kept and shifted, the population shrinking by 1.25 per iteration), `icem-white`
+(the same with white noise), `icem-white-warm-4`, `icem-white-decay-2`, `icem-warm-4`,
+`icem-decay-2` and `icem-half` (icem or icem-white with 4 iterations after a warm start, the
+population halving per iteration, or half the samples), `half-samples` (half the samples),
+`converged` (stop once the elite variance is under 0.01), `crn` (every candidate meets the same
 sampled particle noise: common random numbers), `crn-1` (crn with one sampled particle a member),
-`mean-1` (one particle a member,
-its mean: no sampled noise), `fast` (mean-1 and warm-2). `--steps N` cuts every evaluation
-episode after N decisions (the same cut for every option; the planner still plans for the whole
-episode's cost).
+`mean-1` (one particle a member, its mean: no sampled noise), `fast` (mean-1 and warm-2).
+`--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
+planner still plans for the whole episode's cost).
 
 `--fixed-states` measures the plans instead of the episodes, paired and without the episodes'
 spread: the reference planner runs `--seeds` episodes (cut at `--steps`), and every option then
@@ -74,28 +72,16 @@ ICEM_OVERRIDES = [  # iCEM's published defaults
     "agent.planner.population_decay=1.25",
     "agent.planner.shift_elites=true",
 ]
+ICEM_WHITE = ICEM_OVERRIDES[1:]  # iCEM's elite keeping and shrinking population, white noise: isolates the noise
 OPTIONS: dict[str, list[str]] = {
     "paper": [],
     "warm-2": ["agent.planner.warm_iterations=2"],
     "icem": ICEM_OVERRIDES,
-    "icem-white": [  # iCEM's elite keeping and shrinking population with white noise: isolates the noise
-        "agent.planner.keep_elites=0.3",
-        "agent.planner.population_decay=1.25",
-        "agent.planner.shift_elites=true",
-    ],
+    "icem-white": ICEM_WHITE,
     "converged": ["agent.planner.epsilon=0.01"],
     "warm-4": ["agent.planner.warm_iterations=4"],
-    "icem-white-warm-4": [  # icem-white, and 4 iterations after a warm start
-        "agent.planner.keep_elites=0.3",
-        "agent.planner.population_decay=1.25",
-        "agent.planner.shift_elites=true",
-        "agent.planner.warm_iterations=4",
-    ],
-    "icem-white-decay-2": [  # icem-white with the population halving per iteration
-        "agent.planner.keep_elites=0.3",
-        "agent.planner.population_decay=2.0",
-        "agent.planner.shift_elites=true",
-    ],
+    "icem-white-warm-4": [*ICEM_WHITE, "agent.planner.warm_iterations=4"],
+    "icem-white-decay-2": [*ICEM_WHITE, "agent.planner.population_decay=2.0"],  # the population halving
     "icem-warm-4": [*ICEM_OVERRIDES, "agent.planner.warm_iterations=4"],
     "icem-decay-2": [*ICEM_OVERRIDES, "agent.planner.population_decay=2.0"],
     "icem-half": [*ICEM_OVERRIDES, "agent.planner.samples=250"],
