@@ -302,6 +302,8 @@ def measure_objective(
             "planned_return": ret.tolist(),
             "planned_cost": cost.tolist(),
         }
+        print(f"{task} {name}: {len(rows)} plans, {plans['time/plan_s']:.4f} s a decision, "
+              f"mean planned return {ret.mean():.4f}", flush=True)  # fmt: skip
     base_ret = np.array(scores["paper"]["planned_return"])
     base_ok = np.array(scores["paper"]["planned_cost"]) <= threshold if threshold is not None else None
     for s in scores.values():
@@ -386,6 +388,8 @@ def main() -> None:
     unknown = sorted(set(tasks) - set(TASKS)) + sorted(set(options) - set(OPTIONS))
     if unknown:
         parser.error(f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}")
+    if args.replicas < 1:
+        parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")
     if args.model and len(tasks) != 1:
         parser.error("--model names the run of one task: give --tasks with one task")
     if "paper" not in options:
