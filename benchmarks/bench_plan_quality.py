@@ -24,7 +24,8 @@ of the elites kept and shifted, the population shrinking by 1.25 per iteration),
 population halving per iteration, or half the samples), `half-samples` (half the samples),
 `converged` (stop once the elite variance is under 0.01), `crn` (every candidate meets the same
 sampled particle noise: common random numbers), `crn-1` (crn with one sampled particle a member),
-`mean-1` (one particle a member, its mean: no sampled noise), `fast` (mean-1 and warm-2).
+`mean-1` (one particle a member, its mean: no sampled noise), `icem-half-crn-1` and
+`icem-half-mean-1` (icem-half with crn-1 or mean-1), `fast` (mean-1 and warm-2).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
 planner still plans for the whole episode's cost).
 
@@ -89,6 +90,18 @@ OPTIONS: dict[str, list[str]] = {
     "crn": ["agent.planner.rollout.common_noise=true"],  # the same particle draws for every candidate
     "crn-1": ["agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=1"],  # and one a member
     "mean-1": ["agent.planner.rollout.particles=1", "agent.planner.rollout.noise=false"],  # each member's mean
+    "icem-half-crn-1": [  # icem-half with crn-1's single common particle draw a member
+        *ICEM_OVERRIDES,
+        "agent.planner.samples=250",
+        "agent.planner.rollout.common_noise=true",
+        "agent.planner.rollout.particles=1",
+    ],
+    "icem-half-mean-1": [  # icem-half planning on each member's mean
+        *ICEM_OVERRIDES,
+        "agent.planner.samples=250",
+        "agent.planner.rollout.particles=1",
+        "agent.planner.rollout.noise=false",
+    ],
     "fast": [  # mean-1 and warm-2 together
         "agent.planner.rollout.particles=1",
         "agent.planner.rollout.noise=false",
