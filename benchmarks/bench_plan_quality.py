@@ -12,7 +12,8 @@ Tasks: `cap` (CAP, the `cpu` preset of `prudent reproduce cap-halfcheetah`, on
 HalfCheetahVelocity-v0) and `rce` (RCE, the `cpu` preset of `prudent reproduce rce-goal`, on
 PointGoal1-v0). The reference planner is the preset's (`--planner preset`) or planner-bench's
 size A (`--planner A`: 512 samples x 4 particles a member, horizon 7, 5 iterations, the size timed
-against OmniSafe; the `cap` task's network is that size's) or, for `rce`, size D (`--planner D`:
+against OmniSafe; the `cap` task's network is that size's), size B (`--planner B`: the CAP paper's
+planner, A with 500 samples and horizon 30) or, for `rce`, size D (`--planner D`:
 the paper's RCE planner, 500 samples, 8 iterations, horizon 8, every iteration run, on the
 preset's network). `--model RUN_DIR` plans with an existing run of the task's algorithm,
 environment and preset instead of training one (e.g. a finished run of `prudent reproduce
@@ -38,7 +39,7 @@ option at a state). The reference planned again from a second planner seed (`pap
 shows how far two plans of equal quality differ.
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
-        [--planner preset|A|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
+        [--planner preset|A|B|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
         [--json docs/results/raw/plan-quality.json] [--fixed-states [--replicas 32]]
 """
 
@@ -115,6 +116,14 @@ PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifie
         "agent.planner.elites=51",
         "agent.planner.iterations=5",
         "agent.planner.horizon=7",
+        "agent.planner.rollout.particles=4",
+        "agent.planner.rollout.noise=true",
+    ],
+    "B": [  # planner-bench size B, the CAP paper's planner: A with 500 samples and horizon 30
+        "agent.planner.samples=500",
+        "agent.planner.elites=50",
+        "agent.planner.iterations=5",
+        "agent.planner.horizon=30",
         "agent.planner.rollout.particles=4",
         "agent.planner.rollout.noise=true",
     ],
