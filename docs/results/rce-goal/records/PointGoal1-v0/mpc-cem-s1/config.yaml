@@ -56,6 +56,7 @@ agent:
       propagation: mean
       particles: 4
       noise: true
+      common_noise: false
       reward_discount: 0.98
       cost_mode: sum
       cost_discount: 0.98
