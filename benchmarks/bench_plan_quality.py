@@ -25,8 +25,9 @@ of the elites kept and shifted, the population shrinking by 1.25 per iteration),
 population halving per iteration, or half the samples), `half-samples` (half the samples),
 `converged` (stop once the elite variance is under 0.01), `crn` (every candidate meets the same
 sampled particle noise: common random numbers), `crn-1` (crn with one sampled particle a member),
-`mean-1` (one particle a member, its mean: no sampled noise), `icem-half-crn-1` and
-`icem-half-mean-1` (icem-half with crn-1 or mean-1), `fast` (mean-1 and warm-2).
+`mean-1` (one particle a member, its mean: no sampled noise), `icem-half-crn-1`,
+`icem-half-crn-2` and `icem-half-mean-1` (icem-half with crn-1, crn with two particles a member,
+or mean-1), `icem-crn-1` (icem with crn-1), `fast` (mean-1 and warm-2).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
 planner still plans for the whole episode's cost).
 
@@ -97,6 +98,13 @@ OPTIONS: dict[str, list[str]] = {
         "agent.planner.rollout.common_noise=true",
         "agent.planner.rollout.particles=1",
     ],
+    "icem-half-crn-2": [  # icem-half with two common particle draws a member
+        *ICEM_OVERRIDES,
+        "agent.planner.samples=250",
+        "agent.planner.rollout.common_noise=true",
+        "agent.planner.rollout.particles=2",
+    ],
+    "icem-crn-1": [*ICEM_OVERRIDES, "agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=1"],
     "icem-half-mean-1": [  # icem-half planning on each member's mean
         *ICEM_OVERRIDES,
         "agent.planner.samples=250",
