@@ -71,6 +71,28 @@ def test_the_fast_rce_planner_changes_only_how_candidates_are_sampled():
     assert vars(paper.dynamics) == vars(fast.dynamics) and paper.cost_model == fast.cost_model
 
 
+def test_the_fast_cap_planner_changes_only_how_candidates_are_sampled_and_scored():
+    """configs/fast/cap.yaml (planner-bench.md): iCEM with one common particle draw a member; the
+    model, the objective, the elite rule, the samples and the iterations stay the paper's."""
+    _, paper = resolve_config("cap", "HalfCheetahVelocity-v0")
+    _, fast = resolve_config("cap", "HalfCheetahVelocity-v0", CONFIG_DIR / "fast" / "cap.yaml")
+
+    def changed(a, b):
+        return {k: (getattr(a, k), getattr(b, k)) for k in vars(a) if getattr(a, k) != getattr(b, k)}
+
+    assert changed(paper.planner.rollout, fast.planner.rollout) == {"particles": (4, 1), "common_noise": (False, True)}
+    planner = changed(paper.planner, fast.planner)
+    planner.pop("rollout")
+    assert planner == {
+        "noise_beta": (0.0, 2.0),
+        "keep_elites": (0.0, 0.3),
+        "population_decay": (1.0, 1.25),
+        "shift_elites": (False, True),
+    }
+    assert vars(paper.dynamics) == vars(fast.dynamics)
+    assert (paper.kappa, paper.kappa_lr, paper.adaptive_kappa) == (fast.kappa, fast.kappa_lr, fast.adaptive_kappa)
+
+
 def agent_with_random_data(algo, steps, seed=0, overrides=()):
     """A tiny MPC agent that has observed `steps` random transitions; returns (env, agent, last obs)."""
     _, acfg = resolve_config(algo, "ToyPointHazard-v0", overrides=[*TINY[2:], *overrides])
