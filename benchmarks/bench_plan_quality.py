@@ -76,6 +76,9 @@ ICEM_OVERRIDES = [  # iCEM's published defaults
     "agent.planner.shift_elites=true",
 ]
 ICEM_WHITE = ICEM_OVERRIDES[1:]  # iCEM's elite keeping and shrinking population, white noise: isolates the noise
+ICEM_HALF = [*ICEM_OVERRIDES, "agent.planner.samples=250"]  # iCEM with half the samples
+CRN_1 = ["agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=1"]  # one common draw a member
+MEAN_1 = ["agent.planner.rollout.particles=1", "agent.planner.rollout.noise=false"]  # each member's mean
 OPTIONS: dict[str, list[str]] = {
     "paper": [],
     "warm-2": ["agent.planner.warm_iterations=2"],
@@ -87,35 +90,16 @@ OPTIONS: dict[str, list[str]] = {
     "icem-white-decay-2": [*ICEM_WHITE, "agent.planner.population_decay=2.0"],  # the population halving
     "icem-warm-4": [*ICEM_OVERRIDES, "agent.planner.warm_iterations=4"],
     "icem-decay-2": [*ICEM_OVERRIDES, "agent.planner.population_decay=2.0"],
-    "icem-half": [*ICEM_OVERRIDES, "agent.planner.samples=250"],
+    "icem-half": ICEM_HALF,
     "half-samples": ["agent.planner.samples=250"],
     "crn": ["agent.planner.rollout.common_noise=true"],  # the same particle draws for every candidate
-    "crn-1": ["agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=1"],  # and one a member
-    "mean-1": ["agent.planner.rollout.particles=1", "agent.planner.rollout.noise=false"],  # each member's mean
-    "icem-half-crn-1": [  # icem-half with crn-1's single common particle draw a member
-        *ICEM_OVERRIDES,
-        "agent.planner.samples=250",
-        "agent.planner.rollout.common_noise=true",
-        "agent.planner.rollout.particles=1",
-    ],
-    "icem-half-crn-2": [  # icem-half with two common particle draws a member
-        *ICEM_OVERRIDES,
-        "agent.planner.samples=250",
-        "agent.planner.rollout.common_noise=true",
-        "agent.planner.rollout.particles=2",
-    ],
-    "icem-crn-1": [*ICEM_OVERRIDES, "agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=1"],
-    "icem-half-mean-1": [  # icem-half planning on each member's mean
-        *ICEM_OVERRIDES,
-        "agent.planner.samples=250",
-        "agent.planner.rollout.particles=1",
-        "agent.planner.rollout.noise=false",
-    ],
-    "fast": [  # mean-1 and warm-2 together
-        "agent.planner.rollout.particles=1",
-        "agent.planner.rollout.noise=false",
-        "agent.planner.warm_iterations=2",
-    ],
+    "crn-1": CRN_1,  # and one a member
+    "mean-1": MEAN_1,
+    "icem-half-crn-1": [*ICEM_HALF, *CRN_1],
+    "icem-half-crn-2": [*ICEM_HALF, "agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=2"],
+    "icem-crn-1": [*ICEM_OVERRIDES, *CRN_1],
+    "icem-half-mean-1": [*ICEM_HALF, *MEAN_1],
+    "fast": [*MEAN_1, "agent.planner.warm_iterations=2"],  # mean-1 and warm-2 together
 }
 PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifies
     "preset": [],  # the task's preset, as it trained the model

@@ -51,17 +51,17 @@ def test_presets_differ_where_the_papers_do():
     assert mpc_cem.planner.rollout.propagation == "mean" and mpc_cem.planner.cost_penalty == 500.0
 
 
+def changed_fields(a, b) -> dict:
+    """{field: (a's value, b's value)} for each field of config `a` that `b` sets differently."""
+    return {k: (getattr(a, k), getattr(b, k)) for k in vars(a) if getattr(a, k) != getattr(b, k)}
+
+
 def test_the_fast_rce_planner_changes_only_how_candidates_are_sampled():
     """configs/fast/rce.yaml (planner-bench.md): iCEM with half the samples; the model, the
     objective, the elite rule and the iterations stay the paper's."""
     _, paper = resolve_config("rce", "PointGoal1-v0")
     _, fast = resolve_config("rce", "PointGoal1-v0", CONFIG_DIR / "fast" / "rce.yaml")
-    changed = {
-        k: (getattr(paper.planner, k), getattr(fast.planner, k))
-        for k in vars(paper.planner)
-        if getattr(paper.planner, k) != getattr(fast.planner, k)
-    }
-    assert changed == {
+    assert changed_fields(paper.planner, fast.planner) == {
         "samples": (500, 250),
         "noise_beta": (0.0, 2.0),
         "keep_elites": (0.0, 0.3),
@@ -76,12 +76,9 @@ def test_the_fast_cap_planner_changes_only_how_candidates_are_sampled_and_scored
     model, the objective, the elite rule, the samples and the iterations stay the paper's."""
     _, paper = resolve_config("cap", "HalfCheetahVelocity-v0")
     _, fast = resolve_config("cap", "HalfCheetahVelocity-v0", CONFIG_DIR / "fast" / "cap.yaml")
-
-    def changed(a, b):
-        return {k: (getattr(a, k), getattr(b, k)) for k in vars(a) if getattr(a, k) != getattr(b, k)}
-
-    assert changed(paper.planner.rollout, fast.planner.rollout) == {"particles": (4, 1), "common_noise": (False, True)}
-    planner = changed(paper.planner, fast.planner)
+    rollout = changed_fields(paper.planner.rollout, fast.planner.rollout)
+    assert rollout == {"particles": (4, 1), "common_noise": (False, True)}
+    planner = changed_fields(paper.planner, fast.planner)
     planner.pop("rollout")
     assert planner == {
         "noise_beta": (0.0, 2.0),
