@@ -27,7 +27,8 @@ population halving per iteration, or half the samples), `half-samples` (half the
 sampled particle noise: common random numbers), `crn-1` (crn with one sampled particle a member),
 `mean-1` (one particle a member, its mean: no sampled noise), `icem-half-crn-1`,
 `icem-half-crn-2` and `icem-half-mean-1` (icem-half with crn-1, crn with two particles a member,
-or mean-1), `icem-crn-1` (icem with crn-1), `fast` (mean-1 and warm-2).
+or mean-1), `icem-half-crn-4` (icem-half with crn at four particles a member), `icem-crn-1` and
+`icem-crn-2` (icem with crn at one or two particles a member), `fast` (mean-1 and warm-2).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
 planner still plans for the whole episode's cost).
 
@@ -37,11 +38,13 @@ plans along those same states in order (its own warm start carried from state to
 plan (H, A) is scored by the reference's own objective under the frozen model (its return, and
 its cost against the threshold, averaged over `--replicas` particle sets drawn the same for every
 option at a state). The reference planned again from a second planner seed (`paper, seed 1`)
-shows how far two plans of equal quality differ.
+shows how far two plans of equal quality differ. `--seeded-states` drives the reference's
+episodes from planner seed 0, so that its plans along them are the `paper` row itself (the
+reference plans twice, not three times; the states differ from a run without it).
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--planner preset|A|B|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
-        [--json docs/results/raw/plan-quality.json] [--fixed-states [--replicas 32]]
+        [--json docs/results/raw/plan-quality.json] [--fixed-states [--replicas 32] [--seeded-states]]
 """
 
 from __future__ import annotations
@@ -77,7 +80,13 @@ ICEM_OVERRIDES = [  # iCEM's published defaults
 ]
 ICEM_WHITE = ICEM_OVERRIDES[1:]  # iCEM's elite keeping and shrinking population, white noise: isolates the noise
 ICEM_HALF = [*ICEM_OVERRIDES, "agent.planner.samples=250"]  # iCEM with half the samples
-CRN_1 = ["agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=1"]  # one common draw a member
+
+
+def crn(particles: int) -> list[str]:
+    """Common random numbers: every candidate meets the same `particles` sampled draws a member."""
+    return ["agent.planner.rollout.common_noise=true", f"agent.planner.rollout.particles={particles}"]
+
+
 MEAN_1 = ["agent.planner.rollout.particles=1", "agent.planner.rollout.noise=false"]  # each member's mean
 OPTIONS: dict[str, list[str]] = {
     "paper": [],
@@ -93,11 +102,13 @@ OPTIONS: dict[str, list[str]] = {
     "icem-half": ICEM_HALF,
     "half-samples": ["agent.planner.samples=250"],
     "crn": ["agent.planner.rollout.common_noise=true"],  # the same particle draws for every candidate
-    "crn-1": CRN_1,  # and one a member
+    "crn-1": crn(1),  # and one a member
     "mean-1": MEAN_1,
-    "icem-half-crn-1": [*ICEM_HALF, *CRN_1],
-    "icem-half-crn-2": [*ICEM_HALF, "agent.planner.rollout.common_noise=true", "agent.planner.rollout.particles=2"],
-    "icem-crn-1": [*ICEM_OVERRIDES, *CRN_1],
+    "icem-half-crn-1": [*ICEM_HALF, *crn(1)],
+    "icem-half-crn-2": [*ICEM_HALF, *crn(2)],
+    "icem-crn-1": [*ICEM_OVERRIDES, *crn(1)],
+    "icem-crn-2": [*ICEM_OVERRIDES, *crn(2)],
+    "icem-half-crn-4": [*ICEM_HALF, *crn(4)],
     "icem-half-mean-1": [*ICEM_HALF, *MEAN_1],
     "fast": [*MEAN_1, "agent.planner.warm_iterations=2"],  # mean-1 and warm-2 together
 }
@@ -237,9 +248,12 @@ def measure(
     }
 
 
-def reference_states(agent, env, seeds: int, max_steps: int, eval_seed: int) -> list[list[np.ndarray]]:
-    """The observations at every decision of the reference planner's episodes, one list per episode."""
-    paths = []
+def reference_states(
+    agent, env, seeds: int, max_steps: int, eval_seed: int
+) -> tuple[list[list[np.ndarray]], list[torch.Tensor]]:
+    """The observations at every decision of the reference planner's episodes, one list per
+    episode, and the plan (H, A) it made at each, in the same order."""
+    paths, plans = [], []
     for s in range(seeds):
         obs, _ = env.reset(seed=derive_seed(eval_seed, s))
         agent.reset_episode()
@@ -247,10 +261,11 @@ def reference_states(agent, env, seeds: int, max_steps: int, eval_seed: int) -> 
         while not done:
             path.append(obs)
             obs, _, terminated, truncated, _ = env.step(agent.act(obs))
+            plans.append(agent.last_plan.plan.clone())
             t += 1
             done = terminated or truncated or t == max_steps
         paths.append(path)
-    return paths
+    return paths, plans
 
 
 @torch.no_grad()
@@ -286,28 +301,41 @@ def measure_objective(
     max_steps: int,
     eval_seed: int,
     replicas: int,
+    seeded_states: bool = False,
 ) -> dict:
     """Plan quality at fixed states: every option plans along the reference planner's own episodes
     (its warm start carried from state to state as in an episode), and each plan is scored by the
     reference's objective under the frozen model (`plan_score`), paired state by state. The
     reference planned again from another planner seed (`paper, seed 1`) gives the spread of plans
-    that are equal by construction."""
-    judge, env, _ = frozen_agent(task, run_dir, "paper", threads, planner)
-    paths = reference_states(judge, env, seeds, max_steps, eval_seed)
+    that are equal by construction.
+
+    The episodes are driven from the checkpoint's planner stream, or, with `seeded_states`, from
+    planner seed 0: then the driving plans are the `paper` row's own (the same act calls on the
+    same states from the same seed), and the reference is not planned a third time."""
+    judge, env, _ = frozen_agent(task, run_dir, "paper", threads, planner, seed=0 if seeded_states else None)
+    judge.plan_metrics()
+    paths, driving_plans = reference_states(judge, env, seeds, max_steps, eval_seed)
+    driving_metrics = judge.plan_metrics()
     threshold = judge.threshold if judge.cfg.planner.rule == "constrained" else None
     runs = [("paper", "paper", 0), ("paper, seed 1", "paper", 1)] + [(o, o, 0) for o in options if o != "paper"]
     scores: dict[str, dict] = {}
     for name, option, planner_seed in runs:
         agent, _, agent_cfg = frozen_agent(task, run_dir, option, threads, planner, seed=planner_seed)
-        agent.plan_metrics()
         rows = []
-        for path in paths:
-            agent.reset_episode()
-            for obs in path:
-                agent.act(obs)
+        if seeded_states and name == "paper":
+            for plan, obs in zip(driving_plans, (obs for path in paths for obs in path), strict=True):
                 state = torch.as_tensor(obs, dtype=torch.float32, device=judge.device)
-                rows.append(plan_score(judge, state, agent.last_plan.plan, replicas, seed=len(rows)))
-        plans = agent.plan_metrics()
+                rows.append(plan_score(judge, state, plan, replicas, seed=len(rows)))
+            plans = driving_metrics
+        else:
+            agent.plan_metrics()
+            for path in paths:
+                agent.reset_episode()
+                for obs in path:
+                    agent.act(obs)
+                    state = torch.as_tensor(obs, dtype=torch.float32, device=judge.device)
+                    rows.append(plan_score(judge, state, agent.last_plan.plan, replicas, seed=len(rows)))
+            plans = agent.plan_metrics()
         ret, cost = np.array(rows).T
         scores[name] = {
             "plan_s": plans["time/plan_s"],
@@ -396,6 +424,12 @@ def main() -> None:
         help="score every option's plans at the reference's own episode states under the model (paired)",
     )
     parser.add_argument("--replicas", type=int, default=32, help="--fixed-states: particle sets per plan score")
+    parser.add_argument(
+        "--seeded-states",
+        action="store_true",
+        help="--fixed-states: drive the episodes from planner seed 0, whose plans are then the paper row (a third "
+        "less planning; other states than without it)",
+    )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override, every run")
     args = parser.parse_args()
     tasks, options = args.tasks.split(","), args.options.split(",")
@@ -430,7 +464,7 @@ def main() -> None:
             else trained_model(task, args.out, args.train_episodes, args.threads)
         )
         if args.fixed_states:
-            result["replicas"] = args.replicas
+            result["replicas"], result["seeded_states"] = args.replicas, args.seeded_states
             result["tasks"][task] = measure_objective(
                 task,
                 run_dir,
@@ -441,6 +475,7 @@ def main() -> None:
                 args.steps,
                 args.eval_seed,
                 args.replicas,
+                args.seeded_states,
             )
             continue
         result["tasks"][task] = {}
