@@ -27,7 +27,8 @@ population halving per iteration, or half the samples), `half-samples` (half the
 sampled particle noise: common random numbers), `crn-1` (crn with one sampled particle a member),
 `mean-1` (one particle a member, its mean: no sampled noise), `icem-half-crn-1`,
 `icem-half-crn-2` and `icem-half-mean-1` (icem-half with crn-1, crn with two particles a member,
-or mean-1), `icem-half-crn-4` (icem-half with crn at four particles a member), `icem-crn-1` and
+or mean-1), `icem-half-crn-4` (icem-half with crn at four particles a member),
+`icem-half-warm-3-crn-2` (icem-half-crn-2 with 3 iterations after a warm start), `icem-crn-1` and
 `icem-crn-2` (icem with crn at one or two particles a member), `fast` (mean-1 and warm-2).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
 planner still plans for the whole episode's cost).
@@ -109,6 +110,7 @@ OPTIONS: dict[str, list[str]] = {
     "icem-crn-1": [*ICEM_OVERRIDES, *crn(1)],
     "icem-crn-2": [*ICEM_OVERRIDES, *crn(2)],
     "icem-half-crn-4": [*ICEM_HALF, *crn(4)],
+    "icem-half-warm-3-crn-2": [*ICEM_HALF, "agent.planner.warm_iterations=3", *crn(2)],
     "icem-half-mean-1": [*ICEM_HALF, *MEAN_1],
     "fast": [*MEAN_1, "agent.planner.warm_iterations=2"],  # mean-1 and warm-2 together
 }
