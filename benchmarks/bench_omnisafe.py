@@ -28,7 +28,11 @@ worker below imports only OmniSafe's planner and ensemble modules, and the envir
     ../omnisafe-venv/bin/pip install --no-deps omnisafe==0.5.0
 
     python benchmarks/bench_omnisafe.py --omnisafe-python ../omnisafe-venv/bin/python \\
-        [--threads 2] [--repeats 3] [--sizes A,B,C,D] [--out docs/results/raw/omnisafe-bench.json]
+        [--threads 2] [--repeats 3] [--sizes A,B,C,D] [--dtype float32|bfloat16|auto] \\
+        [--out docs/results/raw/omnisafe-bench.json]
+
+`--dtype` sets Prudent's planner precision (default float32: equal work, as OmniSafe always runs
+float32; `auto` is what Prudent's presets run, bfloat16 where the processor is fast at it).
 
 The driver runs in Prudent's environment and starts one worker process per library (this file with
 `--worker`); each worker builds its planners once and times the calls it is asked for, one library
@@ -57,10 +61,9 @@ PLANNERS = {"A": ("cce", "cap"), "B": ("cce", "cap"), "C": ("cce", "cap", "rce")
 LAYERS = 4
 
 
-def _prudent_call(size: dict, planner: str):
-    import torch
-
+def _prudent_call(size: dict, planner: str, dtype: str = "float32"):
     from prudent.planning.bench import BenchConfig, planner_call
+    from prudent.planning.precision import resolve_dtype
 
     rce = planner == "rce"
     c = BenchConfig(
@@ -76,10 +79,10 @@ def _prudent_call(size: dict, planner: str):
         particles=size["particles"],
         kappa=1.0 if planner == "cap" else 0.0,
     )
-    return planner_call(c, torch.float32)
+    return planner_call(c, resolve_dtype(dtype))
 
 
-def _omnisafe_call(size: dict, planner: str):
+def _omnisafe_call(size: dict, planner: str, dtype: str = "float32"):
     """OmniSafe's own planner class on its own ensemble, imported without the package's __init__."""
     import importlib.util
     import pathlib
@@ -140,12 +143,14 @@ def _omnisafe_call(size: dict, planner: str):
     return call
 
 
-def worker(library: str, threads: int) -> None:
+def worker(library: str, threads: int, dtype: str) -> None:
     """Answer JSON requests {"size", "planner", "calls"} on stdin with {"seconds": [...]}."""
+    import functools
+
     import torch
 
     torch.set_num_threads(threads)
-    make = _prudent_call if library == "prudent" else _omnisafe_call
+    make = functools.partial(_prudent_call if library == "prudent" else _omnisafe_call, dtype=dtype)
     built = {}
     for line in sys.stdin:
         request = json.loads(line)
@@ -162,9 +167,9 @@ def worker(library: str, threads: int) -> None:
 
 
 class Worker:
-    def __init__(self, python: str, library: str, threads: int):
+    def __init__(self, python: str, library: str, threads: int, dtype: str = "float32"):
         self.proc = subprocess.Popen(
-            [python, __file__, "--worker", library, "--threads", str(threads)],
+            [python, __file__, "--worker", library, "--threads", str(threads), "--dtype", dtype],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
@@ -189,11 +194,17 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--repeats", type=int, default=3, help="alternating rounds; one call per library per round")
     p.add_argument("--sizes", default="A,B,C,D")
+    p.add_argument(
+        "--dtype",
+        default="float32",
+        choices=["float32", "bfloat16", "auto"],
+        help="Prudent's planner matmul precision (OmniSafe's is float32): float32 is equal work",
+    )
     p.add_argument("--out", default=None)
     p.add_argument("--worker", choices=["prudent", "omnisafe"], help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.worker:
-        worker(args.worker, args.threads)
+        worker(args.worker, args.threads, args.dtype)
         return
     if not args.omnisafe_python:
         p.error("--omnisafe-python is required (the Python of OmniSafe's environment; see this file's docstring)")
@@ -202,12 +213,13 @@ def main() -> None:
     if unknown:
         p.error(f"unknown size(s) {unknown}; valid choices: {', '.join(SIZES)}")
 
-    from prudent.planning.precision import cpu_info
+    from prudent.planning.precision import cpu_info, resolve_dtype
     from prudent.train.rundir import write_json
 
-    workers = {"prudent": Worker(sys.executable, "prudent", args.threads),
+    workers = {"prudent": Worker(sys.executable, "prudent", args.threads, args.dtype),
                "omnisafe": Worker(args.omnisafe_python, "omnisafe", args.threads)}  # fmt: skip
-    result = {"cpu": cpu_info(), "threads": args.threads, "repeats": args.repeats, "dtype": "float32",
+    result = {"cpu": cpu_info(), "threads": args.threads, "repeats": args.repeats,
+              "dtype": {"prudent": str(resolve_dtype(args.dtype)).removeprefix("torch."), "omnisafe": "float32"},
               "date": time.strftime("%Y-%m-%d"), "sizes": {}}  # fmt: skip
     try:
         for size in sizes:

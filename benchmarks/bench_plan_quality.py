@@ -30,6 +30,8 @@ sampled particle noise: common random numbers), `crn-1` (crn with one sampled pa
 or mean-1), `icem-half-crn-4` (icem-half with crn at four particles a member),
 `icem-half-warm-3-crn-2` (icem-half-crn-2 with 3 iterations after a warm start), `icem-crn-1` and
 `icem-crn-2` (icem with crn at one or two particles a member), `fast` (mean-1 and warm-2).
+An option name may end in `+bf16` or `+f32`: the option with the planner's matmuls in bfloat16
+or float32 (otherwise the preset's `auto`, or what `--set agent.planner.dtype=...` gives every run).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
 planner still plans for the whole episode's cost).
 
@@ -114,6 +116,20 @@ OPTIONS: dict[str, list[str]] = {
     "icem-half-mean-1": [*ICEM_HALF, *MEAN_1],
     "fast": [*MEAN_1, "agent.planner.warm_iterations=2"],  # mean-1 and warm-2 together
 }
+PRECISIONS: dict[str, list[str]] = {  # an option's suffix: "icem-crn-1+bf16" plans in bfloat16
+    "bf16": ["agent.planner.dtype=bfloat16"],
+    "f32": ["agent.planner.dtype=float32"],
+}
+
+
+def option_overrides(option: str) -> list[str]:
+    """The overrides of `option`: a name of OPTIONS, optionally with a precision suffix ("+bf16")."""
+    name, _, precision = option.partition("+")
+    if name not in OPTIONS or (precision and precision not in PRECISIONS):
+        raise KeyError(option)
+    return [*OPTIONS[name], *PRECISIONS.get(precision, [])]
+
+
 PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifies
     "preset": [],  # the task's preset, as it trained the model
     "A": [  # planner-bench size A, the side-by-side with OmniSafe (CAP's 5 x (4 x 200) network)
@@ -206,7 +222,7 @@ def frozen_agent(task: str, run_dir: Path, option: str, threads: int, planner: l
     (never refit); its planner's random stream the checkpoint's, or drawn from `seed` if given.
     Returns (agent, env, agent config)."""
     algo, env_id, overrides = TASKS[task]
-    options = [*overrides, *planner, *OPTIONS[option], f"agent.threads={threads}"]
+    options = [*overrides, *planner, *option_overrides(option), f"agent.threads={threads}"]
     cfg, agent_cfg = resolve_config(algo, env_id, overrides=options)
     env = envs.make(env_id, **cfg.env_kwargs)
     agent = algo_spec(algo).make_agent(env, agent_cfg, 0)
@@ -407,6 +423,14 @@ def markdown_table(result: dict, columns: tuple[Column, ...]) -> list[str]:
     return lines
 
 
+def known_option(option: str) -> bool:
+    try:
+        option_overrides(option)
+    except KeyError:
+        return False
+    return True
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", default="cap,rce", help=f"comma-separated: {', '.join(TASKS)}")
@@ -435,9 +459,12 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override, every run")
     args = parser.parse_args()
     tasks, options = args.tasks.split(","), args.options.split(",")
-    unknown = sorted(set(tasks) - set(TASKS)) + sorted(set(options) - set(OPTIONS))
+    unknown = sorted(set(tasks) - set(TASKS)) + sorted(o for o in options if not known_option(o))
     if unknown:
-        parser.error(f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}")
+        parser.error(
+            f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}, "
+            f"each optionally with +{' or +'.join(PRECISIONS)}"
+        )
     if args.replicas < 1:
         parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")
     if args.model and len(tasks) != 1:
