@@ -32,6 +32,8 @@ or mean-1), `icem-half-crn-4` (icem-half with crn at four particles a member),
 `icem-crn-2` (icem with crn at one or two particles a member), `fast` (mean-1 and warm-2).
 An option name may end in `+bf16` or `+f32`: the option with the planner's matmuls in bfloat16
 or float32 (otherwise the preset's `auto`, or what `--set agent.planner.dtype=...` gives every run).
+`--train-only` trains (or resumes) the models and stops, so that a later call can plan with one
+under other settings (`--model OUT/models/TASK`).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
 planner still plans for the whole episode's cost).
 
@@ -431,7 +433,8 @@ def known_option(option: str) -> bool:
     return True
 
 
-def main() -> None:
+def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
+    """The command line, checked, and its tasks and options ("paper" first if not given)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", default="cap,rce", help=f"comma-separated: {', '.join(TASKS)}")
     parser.add_argument("--options", default=",".join(OPTIONS), help=f"comma-separated: {', '.join(OPTIONS)}")
@@ -457,6 +460,9 @@ def main() -> None:
         "less planning; other states than without it)",
     )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override, every run")
+    parser.add_argument(
+        "--train-only", action="store_true", help="train (or resume) each task's model to --train-episodes, then stop"
+    )
     args = parser.parse_args()
     tasks, options = args.tasks.split(","), args.options.split(",")
     unknown = sorted(set(tasks) - set(TASKS)) + sorted(o for o in options if not known_option(o))
@@ -467,14 +473,25 @@ def main() -> None:
         )
     if args.replicas < 1:
         parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")
+    if args.train_only and args.model:
+        parser.error("--train-only trains the benchmark's own model; --model names an existing one")
     if args.model and len(tasks) != 1:
         parser.error("--model names the run of one task: give --tasks with one task")
     if "paper" not in options:
         options.insert(0, "paper")  # the reference every ratio is taken against
+    return args, tasks, options
+
+
+def main() -> None:
+    args, tasks, options = parse_args()
     for task in tasks:
         algo, env_id, overrides = TASKS[task]
         TASKS[task] = (algo, env_id, [*overrides, *args.set])
     torch.set_num_threads(args.threads)
+    if args.train_only:
+        for task in tasks:
+            print(f"{task}: {trained_model(task, args.out, args.train_episodes, args.threads)}")
+        return
     result = {
         "date": time.strftime("%Y-%m-%d"),
         "cpu": cpu_info(),
