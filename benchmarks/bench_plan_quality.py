@@ -31,7 +31,9 @@ or mean-1), `icem-half-crn-4` (icem-half with crn at four particles a member),
 `icem-half-warm-3-crn-2` (icem-half-crn-2 with 3 iterations after a warm start), `icem-crn-1` and
 `icem-crn-2` (icem with crn at one or two particles a member), `fast` (mean-1 and warm-2).
 An option name may end in `+bf16` or `+f32`: the option with the planner's matmuls in bfloat16
-or float32 (otherwise the preset's `auto`, or what `--set agent.planner.dtype=...` gives every run).
+or float32 (otherwise the preset's `auto`, or what `--set agent.planner.dtype=...` gives every run);
+`+bf16-recheck` plans in bfloat16 and rescores the plan and the last elites in float32 before acting
+(`agent.planner.float32_recheck`).
 `--train-only` trains (or resumes) the models and stops, so that a later call can plan with one
 under other settings (`--model OUT/models/TASK`).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
@@ -120,6 +122,7 @@ OPTIONS: dict[str, list[str]] = {
 }
 PRECISIONS: dict[str, list[str]] = {  # an option's suffix: "icem-crn-1+bf16" plans in bfloat16
     "bf16": ["agent.planner.dtype=bfloat16"],
+    "bf16-recheck": ["agent.planner.dtype=bfloat16", "agent.planner.float32_recheck=true"],
     "f32": ["agent.planner.dtype=float32"],
 }
 

@@ -1,5 +1,7 @@
 """The six MPC agents end to end on the toy task (tiny sizes), and CAP's per-episode kappa update."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -10,6 +12,8 @@ from prudent.agents.base import EpisodeStats
 from prudent.agents.mpc import MPCAgent
 from prudent.config import load_yaml
 from prudent.errors import ConfigError
+from prudent.planning.cem import recheck_choice
+from prudent.planning.rollout import rollout_scores
 from prudent.train.loop import CONFIG_DIR, resolve_config, train
 from prudent.train.rundir import read_progress
 
@@ -209,3 +213,48 @@ def test_mpc_toy_experiment_end_to_end(tmp_path):
     assert "1 seed (3) x 4 episodes" in table
     assert "| rce |" in table and (tmp_path / "curves.png").is_file()
     assert f"Overrides beyond configs/, every run: `{' '.join(tiny)}`." in table  # says how it ran
+
+
+def test_recheck_choice_keeps_a_feasible_plan_else_the_best_feasible_else_the_safest():
+    returns = torch.tensor([5.0, 9.0, 7.0, 8.0])
+    assert recheck_choice(returns, torch.tensor([0.9, 0.0, 0.0, 0.0]), 1.0) == 0  # the plan, though others return more
+    assert recheck_choice(returns, torch.tensor([2.0, 3.0, 0.5, 1.5]), 1.0) == 2  # the only feasible one
+    assert recheck_choice(returns, torch.tensor([2.0, 0.2, 0.5, 1.5]), 1.0) == 1  # the feasible one of most return
+    assert recheck_choice(returns, torch.tensor([3.0, 2.0, 5.0, 4.0]), 1.0) == 1  # none feasible: the lowest cost
+
+
+def test_the_float32_recheck_scores_the_plan_and_elites_in_float32_and_applies_its_choice():
+    """bfloat16 planning with the recheck: the candidates are scored with the float32 weights, and
+    the plan is replaced by an elite exactly when float32 finds the plan infeasible (CAP's
+    penalised cost, each member's mean: continuous and noise-free scores)."""
+    overrides = [
+        "agent.planner.dtype=bfloat16",
+        "agent.planner.float32_recheck=true",
+        "agent.planner.rollout.noise=false",
+        "agent.planner.elites=5",
+    ]
+    _, agent, obs = agent_with_random_data("cap", 60, overrides=overrides)
+    agent.fit()
+    agent.episodes = agent.cfg.random_episodes
+    state = torch.as_tensor(obs, dtype=torch.float32)
+    planned = agent.plan(state)
+    assert agent.dtype == torch.bfloat16 and planned.last_elites is not None
+    with torch.no_grad():
+        elite_costs = rollout_scores(
+            agent.dynamics, agent.dynamics.planning_weights(torch.float32), state, planned.last_elites, agent.fns,
+            agent.cfg.planner.rollout, torch.Generator().manual_seed(0), agent.kappa.kappa, agent.episode_scale,
+        )[1]  # fmt: skip
+    result = dataclasses.replace(planned, plan=planned.last_elites[int(elite_costs.argmax())])  # a costly plan
+    candidates = torch.cat([result.plan[None], result.last_elites])
+    with torch.no_grad():
+        returns, costs = rollout_scores(
+            agent.dynamics, agent.dynamics.planning_weights(torch.float32), state, candidates, agent.fns,
+            agent.cfg.planner.rollout, torch.Generator().manual_seed(0), agent.kappa.kappa, agent.episode_scale,
+        )  # fmt: skip
+    assert float(costs[1:].min()) < float(costs[0])  # some elite is cheaper in float32 than the plan
+    between = (float(costs[0]) + float(costs[1:].min())) / 2  # the plan infeasible, that elite feasible
+    rechecked = agent._float32_recheck(state, result, between)
+    expected = recheck_choice(returns, costs, between)
+    assert expected != 0 and torch.equal(rechecked.plan, candidates[expected])
+    assert float(costs[expected]) <= between
+    assert agent._float32_recheck(state, result, float(costs[0]) + 1e-3) is result  # feasible in float32: kept

@@ -24,6 +24,7 @@ Letters: H horizon, A action dims, O observation dims.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from dataclasses import dataclass
@@ -41,7 +42,7 @@ from prudent.errors import ConfigError, NonFiniteError
 from prudent.models.cost import KnownCost, LightGBMCost, LightGBMCostConfig
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.planning import elites
-from prudent.planning.cem import ICEM, ShiftedPlan, cem, random_shooting
+from prudent.planning.cem import ICEM, ShiftedPlan, cem, random_shooting, recheck_choice
 from prudent.planning.precision import resolve_dtype
 from prudent.planning.rollout import RolloutConfig, RolloutFunctions, predict_step, rollout_scores
 from prudent.safety.controllers import KappaController
@@ -68,6 +69,11 @@ class PlannerConfig:
         None, "feasible iff cost <= this; null: the env's cost limit", ge=0, allow_inf=True
     )
     dtype: Literal["float32", "bfloat16", "auto"] = param("auto", "matmul precision of the rollouts")
+    float32_recheck: bool = param(
+        False,
+        "constrained rule, planning in bfloat16: score the plan and the last elites once more in float32 and "
+        "apply the plan if feasible there, else the best float32-feasible elite",
+    )
     warm_iterations: int = param(0, "CEM iterations at most after a warm start (0: iterations)", ge=0)
     noise_beta: float = param(0.0, "iCEM: coloured-noise exponent of the samples (0: white, the papers')", ge=0, le=5)
     keep_elites: float = param(0.0, "iCEM: fraction of the elites carried into the next iteration", ge=0, le=1)
@@ -268,8 +274,29 @@ class MPCAgent:
                 icem,
                 self.warm.elites,
             )
+            if p.float32_recheck and threshold is not None and self.dtype != torch.float32:
+                result = self._float32_recheck(obs, result, threshold)
         self.warm.update(result.plan, result.elites)
         return result
+
+    @torch.no_grad()
+    def _float32_recheck(self, obs: torch.Tensor, result, threshold: float):
+        """`result` with its plan replaced by the candidate `recheck_choice` picks among the plan and
+        the last elites (1 + k, H, A), scored in float32 (one rollout each, as the planner scores)."""
+        candidates = torch.cat([result.plan[None], result.last_elites])
+        returns, costs = rollout_scores(
+            self.dynamics,
+            self.dynamics.planning_weights(torch.float32),
+            obs,
+            candidates,
+            self.fns,
+            self.cfg.planner.rollout,
+            self.generator,
+            self.kappa.kappa,
+            self.episode_scale,
+        )
+        pick = recheck_choice(returns, costs, threshold)
+        return dataclasses.replace(result, plan=candidates[pick]) if pick else result
 
     def observe(
         self, obs, action, reward: float, cost: float, next_obs, terminated: bool, info: dict | None = None

@@ -82,6 +82,7 @@ class PlanResult:
         iterations: iterations run.
         evaluated: candidates scored over all iterations (the work of the call).
         elites: (k', H, A) the kept elites of the last iteration (iCEM's `shift_elites`), or None.
+        last_elites: (k, H, A) all elites of the last iteration, best first (None: random shooting).
     """
 
     plan: torch.Tensor
@@ -91,6 +92,7 @@ class PlanResult:
     iterations: int
     evaluated: int = 0
     elites: torch.Tensor | None = None
+    last_elites: torch.Tensor | None = None
 
 
 def pick_best(
@@ -101,6 +103,18 @@ def pick_best(
     if threshold is not None and bool((costs[idx] > threshold).any()):
         return candidates[idx[torch.argmin(costs[idx])]]
     return candidates[idx[torch.argmax(returns[idx])]]
+
+
+def recheck_choice(returns: torch.Tensor, costs: torch.Tensor, threshold: float) -> int:
+    """Which of a recheck's candidates to apply, from their scores (n,) under a second, more exact
+    scoring, candidate 0 being the plan: the plan if it is feasible there (cost <= threshold), else
+    the feasible candidate of the highest return, else the one of the lowest cost."""
+    if bool(costs[0] <= threshold):
+        return 0
+    feasible = costs <= threshold
+    if bool(feasible.any()):
+        return int(torch.where(feasible, returns, torch.full_like(returns, -torch.inf)).argmax())
+    return int(costs.argmin())
 
 
 def truncated_normal(
@@ -169,7 +183,7 @@ def cem(
     if icem.shift_elites:
         keep = max(1, round((icem.keep_elites or 1.0) * len(last_elites)))
         shifted = last_elites[:keep]
-    return PlanResult(plan, elite_ret, elite_cost, feasible_fraction, it, evaluated, shifted)
+    return PlanResult(plan, elite_ret, elite_cost, feasible_fraction, it, evaluated, shifted, last_elites)
 
 
 def random_shooting(
