@@ -141,7 +141,7 @@ def test_predict_step_is_the_reward_and_cost_at_the_members_mean_next_state(lear
     agent.act(obs)  # the state it predicts from
     action = np.array([0.7, -0.4], dtype=np.float32)
     reward, cost = agent.predict_step(action)
-    weights = agent.dynamics.planning_weights()
+    weights = agent.planning_weights()  # in the planner's dtype (auto: bfloat16 where the processor is fast at it)
     E, O = weights[0][0].shape[0], agent.obs_dim
     o = torch.as_tensor(obs, dtype=torch.float32).expand(E, 1, O)
     a = torch.as_tensor(action).expand(E, 1, 2)
