@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from prudent.cli import main
+from prudent.planning import precision
 
 DATA = Path(__file__).resolve().parent / "data" / "reproductions"
 TINY_MPC = [
@@ -105,7 +106,10 @@ def _run(name: str, out: Path) -> None:
 
 
 @pytest.mark.parametrize("name", list(BUDGETS))
-def test_a_reproduction_writes_what_it_wrote_before(name, tmp_path):
+def test_a_reproduction_writes_what_it_wrote_before(name, tmp_path, monkeypatch):
+    # The reference outputs were planned in float32; `auto` plans in bfloat16 where the processor is
+    # fast at it (AMX, AVX-512 BF16), which changes every plan: hold `auto` at float32 here.
+    monkeypatch.setattr(precision, "known_bfloat16_speed", lambda info: False)
     _run(name, tmp_path)
     got, want = (json.loads((d / "summary.json").read_text()) for d in (tmp_path, DATA / name))
     if name == "cap-gridworld":  # not a sweep of runs: its own schema, unchanged (new keys may be added)
