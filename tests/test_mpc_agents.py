@@ -71,6 +71,7 @@ def test_the_fast_rce_planner_changes_only_how_candidates_are_sampled():
         "keep_elites": (0.0, 0.3),
         "population_decay": (1.0, 1.25),
         "shift_elites": (False, True),
+        "float32_recheck": (False, True),  # a float32 rescoring of the final candidates, bfloat16 planning only
     }
     assert vars(paper.dynamics) == vars(fast.dynamics) and paper.cost_model == fast.cost_model
 
