@@ -240,18 +240,20 @@ def test_the_float32_recheck_scores_the_plan_and_elites_in_float32_and_applies_i
     state = torch.as_tensor(obs, dtype=torch.float32)
     planned = agent.plan(state)
     assert agent.dtype == torch.bfloat16 and planned.last_elites is not None
-    with torch.no_grad():
-        elite_costs = rollout_scores(
-            agent.dynamics, agent.dynamics.planning_weights(torch.float32), state, planned.last_elites, agent.fns,
-            agent.cfg.planner.rollout, torch.Generator().manual_seed(0), agent.kappa.kappa, agent.episode_scale,
-        )[1]  # fmt: skip
+
+    @torch.no_grad()
+    def float32_scores(candidates):
+        weights = agent.dynamics.planning_weights(torch.float32)
+        generator = torch.Generator().manual_seed(0)  # unused: no sampled noise
+        p = agent.cfg.planner.rollout
+        return rollout_scores(
+            agent.dynamics, weights, state, candidates, agent.fns, p, generator, agent.kappa.kappa, agent.episode_scale
+        )
+
+    elite_costs = float32_scores(planned.last_elites)[1]
     result = dataclasses.replace(planned, plan=planned.last_elites[int(elite_costs.argmax())])  # a costly plan
     candidates = torch.cat([result.plan[None], result.last_elites])
-    with torch.no_grad():
-        returns, costs = rollout_scores(
-            agent.dynamics, agent.dynamics.planning_weights(torch.float32), state, candidates, agent.fns,
-            agent.cfg.planner.rollout, torch.Generator().manual_seed(0), agent.kappa.kappa, agent.episode_scale,
-        )  # fmt: skip
+    returns, costs = float32_scores(candidates)
     assert float(costs[1:].min()) < float(costs[0])  # some elite is cheaper in float32 than the plan
     between = (float(costs[0]) + float(costs[1:].min())) / 2  # the plan infeasible, that elite feasible
     rechecked = agent._float32_recheck(state, result, between)
