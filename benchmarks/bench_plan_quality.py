@@ -120,7 +120,7 @@ OPTIONS: dict[str, list[str]] = {
     "icem-half-mean-1": [*ICEM_HALF, *MEAN_1],
     "fast": [*MEAN_1, "agent.planner.warm_iterations=2"],  # mean-1 and warm-2 together
 }
-PRECISIONS: dict[str, list[str]] = {  # an option's suffix: "icem-crn-1+bf16" plans in bfloat16
+SUFFIXES: dict[str, list[str]] = {  # option suffixes, the precision: "icem-crn-1+bf16" plans in bfloat16
     "bf16": ["agent.planner.dtype=bfloat16"],
     "bf16-recheck": ["agent.planner.dtype=bfloat16", "agent.planner.float32_recheck=true"],
     "f32": ["agent.planner.dtype=float32"],
@@ -128,11 +128,11 @@ PRECISIONS: dict[str, list[str]] = {  # an option's suffix: "icem-crn-1+bf16" pl
 
 
 def option_overrides(option: str) -> list[str]:
-    """The overrides of `option`: a name of OPTIONS, optionally with a precision suffix ("+bf16")."""
-    name, _, precision = option.partition("+")
-    if name not in OPTIONS or (precision and precision not in PRECISIONS):
+    """The overrides of `option`: a name of OPTIONS, optionally with a suffix of SUFFIXES ("+bf16")."""
+    name, _, suffix = option.partition("+")
+    if name not in OPTIONS or (suffix and suffix not in SUFFIXES):
         raise KeyError(option)
-    return [*OPTIONS[name], *PRECISIONS.get(precision, [])]
+    return [*OPTIONS[name], *SUFFIXES.get(suffix, [])]
 
 
 PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifies
@@ -472,7 +472,7 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
     if unknown:
         parser.error(
             f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}, "
-            f"each optionally with +{' or +'.join(PRECISIONS)}"
+            f"each optionally with +{' or +'.join(SUFFIXES)}"
         )
     if args.replicas < 1:
         parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")
