@@ -125,6 +125,20 @@ def test_a_reproduction_writes_what_it_wrote_before(name, tmp_path, monkeypatch)
     assert _masked_table((tmp_path / "table.md").read_text()) == _masked_table((DATA / name / "table.md").read_text())
 
 
+def test_a_steps_sum_over_seeds_of_different_lengths_sums_the_steps_they_share():
+    import numpy as np
+
+    from prudent.experiments.reproduction import Runs, steps_sum, steps_sum_per_seed, steps_summed
+
+    long = {"env_steps": [100.0 * (i + 1) for i in range(10)], "cost": [1.0] * 10}  # 1,000 steps
+    short = {"env_steps": [100.0, 200.0, 300.0], "cost": [2.0] * 3}  # 300 steps
+    runs = Runs({"cost": np.ones((2, 3))}, [long, short], [], "task")
+    assert steps_summed(10_000)(runs) == 300
+    assert steps_sum_per_seed("cost", 10_000)(runs) == [3.0, 6.0]  # not 10 for the longer run
+    assert steps_sum("cost", 10_000)(runs) == 4.5
+    assert steps_sum_per_seed("cost", 200)(runs) == [2.0, 4.0]
+
+
 def test_a_partial_table_names_the_seeds_of_each_cell():
     from prudent.experiments import rce_goal
     from prudent.experiments.reproduction import method_label

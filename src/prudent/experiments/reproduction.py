@@ -106,13 +106,15 @@ def final_per_seed(column: str) -> Measure:
 
 def steps_sum(column: str, steps: int) -> Measure:
     """Mean over seeds of the sum of `column` over the episodes that end within the first `steps`
-    environment steps (each run's own episodes: their lengths may differ)."""
+    environment steps (each run's own episodes: their lengths may differ), or within the steps
+    every seed has run where one has run fewer (`steps_summed`), so that each seed sums the same."""
     return lambda r: float(np.mean(steps_sum_per_seed(column, steps)(r)))
 
 
 def steps_sum_per_seed(column: str, steps: int) -> Measure:
     def per_seed(r: Runs) -> list[float]:
-        return [float(np.sum(np.asarray(raw[column])[np.asarray(raw["env_steps"]) <= steps])) for raw in r.raw]
+        limit = steps_summed(steps)(r)
+        return [float(np.sum(np.asarray(raw[column])[np.asarray(raw["env_steps"]) <= limit])) for raw in r.raw]
 
     return per_seed
 
