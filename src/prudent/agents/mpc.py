@@ -228,18 +228,7 @@ class MPCAgent:
         stats = self._u if self.dynamics.probabilistic else None
 
         def objective(candidates: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            returns, costs = rollout_scores(
-                self.dynamics,
-                weights,
-                obs,
-                candidates,
-                self.fns,
-                p.rollout,
-                self.generator,
-                self.kappa.kappa,
-                self.episode_scale,
-                stats,
-            )
+            returns, costs = self._scores(obs, candidates, weights, stats)
             if not bool(torch.isfinite(returns).all() & torch.isfinite(costs).all()):
                 bad = int((~torch.isfinite(returns) | ~torch.isfinite(costs)).sum())
                 raise NonFiniteError(
@@ -279,22 +268,30 @@ class MPCAgent:
         self.warm.update(result.plan, result.elites)
         return result
 
+    def _scores(
+        self, obs: torch.Tensor, candidates: torch.Tensor, weights: list, stats: dict | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Planned returns and costs (N,) of candidates (N, H, A) from obs (O,) under `weights`."""
+        p = self.cfg.planner
+        return rollout_scores(
+            self.dynamics,
+            weights,
+            obs,
+            candidates,
+            self.fns,
+            p.rollout,
+            self.generator,
+            self.kappa.kappa,
+            self.episode_scale,
+            stats,
+        )
+
     @torch.no_grad()
     def _float32_recheck(self, obs: torch.Tensor, result, threshold: float):
         """`result` with its plan replaced by the candidate `recheck_choice` picks among the plan and
         the last elites (1 + k, H, A), scored in float32 (one rollout each, as the planner scores)."""
         candidates = torch.cat([result.plan[None], result.last_elites])
-        returns, costs = rollout_scores(
-            self.dynamics,
-            self.dynamics.planning_weights(torch.float32),
-            obs,
-            candidates,
-            self.fns,
-            self.cfg.planner.rollout,
-            self.generator,
-            self.kappa.kappa,
-            self.episode_scale,
-        )
+        returns, costs = self._scores(obs, candidates, self.dynamics.planning_weights(torch.float32))
         pick = recheck_choice(returns, costs, threshold)
         return dataclasses.replace(result, plan=candidates[pick]) if pick else result
 
