@@ -30,10 +30,12 @@ sampled particle noise: common random numbers), `crn-1` (crn with one sampled pa
 or mean-1), `icem-half-crn-4` (icem-half with crn at four particles a member),
 `icem-half-warm-3-crn-2` (icem-half-crn-2 with 3 iterations after a warm start), `icem-crn-1` and
 `icem-crn-2` (icem with crn at one or two particles a member), `fast` (mean-1 and warm-2).
-An option name may end in `+bf16` or `+f32`: the option with the planner's matmuls in bfloat16
-or float32 (otherwise the preset's `auto`, or what `--set agent.planner.dtype=...` gives every run);
-`+bf16-recheck` plans in bfloat16 and rescores the plan and the last elites in float32 before acting
-(`agent.planner.float32_recheck`).
+An option name may end in suffixes, each after a `+`: `+bf16` or `+f32`, the option with the
+planner's matmuls in bfloat16 or float32 (otherwise the preset's `auto`, or what
+`--set agent.planner.dtype=...` gives every run); `+recheck` rescores the plan (and, if it is
+infeasible there, the last elites) once more in float32 before acting, and `+recheck-4` does so
+averaging four fresh particle sets where the scoring samples (`agent.planner.float32_recheck`,
+`agent.planner.recheck_draws`); `+bf16-recheck` is `+bf16+recheck`.
 `--train-only` trains (or resumes) the models and stops, so that a later call can plan with one
 under other settings (`--model OUT/models/TASK`).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
@@ -120,19 +122,22 @@ OPTIONS: dict[str, list[str]] = {
     "icem-half-mean-1": [*ICEM_HALF, *MEAN_1],
     "fast": [*MEAN_1, "agent.planner.warm_iterations=2"],  # mean-1 and warm-2 together
 }
-SUFFIXES: dict[str, list[str]] = {  # option suffixes, the precision: "icem-crn-1+bf16" plans in bfloat16
+RECHECK = ["agent.planner.float32_recheck=true"]
+SUFFIXES: dict[str, list[str]] = {  # option suffixes: "icem-crn-1+bf16+recheck" plans in bfloat16, then rechecks
     "bf16": ["agent.planner.dtype=bfloat16"],
-    "bf16-recheck": ["agent.planner.dtype=bfloat16", "agent.planner.float32_recheck=true"],
     "f32": ["agent.planner.dtype=float32"],
+    "recheck": RECHECK,
+    "recheck-4": [*RECHECK, "agent.planner.recheck_draws=4"],
+    "bf16-recheck": ["agent.planner.dtype=bfloat16", *RECHECK],
 }
 
 
 def option_overrides(option: str) -> list[str]:
-    """The overrides of `option`: a name of OPTIONS, optionally with a suffix of SUFFIXES ("+bf16")."""
-    name, _, suffix = option.partition("+")
-    if name not in OPTIONS or (suffix and suffix not in SUFFIXES):
+    """The overrides of `option`: a name of OPTIONS, then any suffixes of SUFFIXES ("+bf16+recheck")."""
+    name, *suffixes = option.split("+")
+    if name not in OPTIONS or any(suffix not in SUFFIXES for suffix in suffixes):
         raise KeyError(option)
-    return [*OPTIONS[name], *SUFFIXES.get(suffix, [])]
+    return [*OPTIONS[name], *(o for suffix in suffixes for o in SUFFIXES[suffix])]
 
 
 PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifies
@@ -472,7 +477,7 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
     if unknown:
         parser.error(
             f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}, "
-            f"each optionally with +{' or +'.join(SUFFIXES)}"
+            f"each optionally with suffixes of +{', +'.join(SUFFIXES)}"
         )
     if args.replicas < 1:
         parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")

@@ -261,3 +261,46 @@ def test_the_float32_recheck_scores_the_plan_and_elites_in_float32_and_applies_i
     assert expected != 0 and torch.equal(rechecked.plan, candidates[expected])
     assert float(costs[expected]) <= between
     assert agent._float32_recheck(state, result, float(costs[0]) + 1e-3) is result  # feasible in float32: kept
+
+
+def test_the_recheck_of_sampled_scores_averages_fresh_independent_draws():
+    """With sampled scoring the recheck runs in float32 planning too: each candidate is scored under
+    `recheck_draws` particle sets without the planner's common draws, and the mean decides. Here the
+    plan's draws cost 0, 0, 0, 10 (mean 2.5): infeasible at 2, though its first draw alone is not;
+    the elites are scored only then, and the cheaper feasible one of more return is applied."""
+    overrides = ["agent.planner.float32_recheck=true", "agent.planner.recheck_draws=4", "agent.planner.elites=3"]
+    overrides += ["agent.planner.dtype=float32", "agent.planner.rollout.common_noise=true"]
+    _, agent, obs = agent_with_random_data("cap", 60, overrides=overrides)
+    agent.fit()
+    agent.episodes = agent.cfg.random_episodes
+    state = torch.as_tensor(obs, dtype=torch.float32)
+    assert agent.sampled
+    calls = []
+    draw_costs = {0: [0.0, 0.0, 0.0, 10.0], 1: [3.0, 3.0, 3.0, 3.0], 2: [1.0, 2.0, 1.0, 0.0], 3: [0.0, 1.0, 0.0, 1.0]}
+    draw_returns = {0: 9.0, 1: 9.0, 2: 7.0, 3: 5.0}
+
+    def scripted(obs, candidates, weights, stats=None, rollout=None):
+        calls.append((len(candidates), rollout.common_noise, weights[0][0].dtype))
+        ids = [int(c[0, 0]) for c in candidates]  # each candidate's id sits in its first entry
+        seen: dict[int, int] = {}  # draws of each candidate so far: row k of candidate i costs draw_costs[i][k]
+        costs = []
+        for i in ids:
+            costs.append(draw_costs[i][seen.get(i, 0)])
+            seen[i] = seen.get(i, 0) + 1
+        return torch.tensor([draw_returns[i] for i in ids]), torch.tensor(costs)
+
+    rechecks = []
+    recheck = agent._float32_recheck
+    agent._float32_recheck = lambda *args: rechecks.append(1) or recheck(*args)
+    planned = agent.plan(state)
+    assert rechecks == [1]  # float32 planning, sampled scores: the recheck runs
+    plan = torch.zeros_like(planned.plan)
+    elites_ = torch.stack([torch.full_like(plan, i) for i in (1, 2, 3)])
+    result = dataclasses.replace(planned, plan=plan, last_elites=elites_)
+    agent._scores = scripted
+    rechecked = agent._float32_recheck(state, result, 2.0)
+    assert [c[:2] for c in calls] == [(4, False), (12, False)]  # the plan's 4 draws, then 3 elites x 4
+    assert all(c[2] == torch.float32 for c in calls)
+    assert torch.equal(rechecked.plan, elites_[1])  # elite 2: mean cost 1.0 and return 7 (elite 3: 0.5, return 5)
+    calls.clear()
+    assert agent._float32_recheck(state, result, 2.5) is result and len(calls) == 1  # feasible: kept, elites unscored

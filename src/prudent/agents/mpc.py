@@ -71,8 +71,12 @@ class PlannerConfig:
     dtype: Literal["float32", "bfloat16", "auto"] = param("auto", "matmul precision of the rollouts")
     float32_recheck: bool = param(
         False,
-        "constrained rule, planning in bfloat16: score the plan and the last elites once more in float32 and "
-        "apply the plan if feasible there, else the best float32-feasible elite",
+        "constrained rule: score the plan once more in float32 (under recheck_draws fresh particle sets where "
+        "the scoring samples) and apply it if feasible there, else the best float32-feasible of the last elites; "
+        "runs when planning in bfloat16 or with sampled scoring (elsewhere it would repeat the planner's scores)",
+    )
+    recheck_draws: int = param(
+        1, "float32 recheck, sampled scoring: independent particle sets a candidate's scores average over", ge=1
     )
     warm_iterations: int = param(0, "CEM iterations at most after a warm start (0: iterations)", ge=0)
     noise_beta: float = param(0.0, "iCEM: coloured-noise exponent of the samples (0: white, the papers')", ge=0, le=5)
@@ -263,23 +267,34 @@ class MPCAgent:
                 icem,
                 self.warm.elites,
             )
-            if p.float32_recheck and threshold is not None and self.dtype != torch.float32:
+            if p.float32_recheck and threshold is not None and (self.dtype != torch.float32 or self.sampled):
                 result = self._float32_recheck(obs, result, threshold)
         self.warm.update(result.plan, result.elites)
         return result
 
+    @property
+    def sampled(self) -> bool:
+        """Whether the planner's scores sample the model's noise (TS with Gaussian heads)."""
+        r = self.cfg.planner.rollout
+        return r.propagation == "ts" and r.noise and self.dynamics.probabilistic
+
     def _scores(
-        self, obs: torch.Tensor, candidates: torch.Tensor, weights: list, stats: dict | None = None
+        self,
+        obs: torch.Tensor,
+        candidates: torch.Tensor,
+        weights: list,
+        stats: dict | None = None,
+        rollout: RolloutConfig | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Planned returns and costs (N,) of candidates (N, H, A) from obs (O,) under `weights`."""
-        p = self.cfg.planner
+        """Planned returns and costs (N,) of candidates (N, H, A) from obs (O,) under `weights`
+        (scored as `rollout` says; default the planner's)."""
         return rollout_scores(
             self.dynamics,
             weights,
             obs,
             candidates,
             self.fns,
-            p.rollout,
+            rollout or self.cfg.planner.rollout,
             self.generator,
             self.kappa.kappa,
             self.episode_scale,
@@ -289,10 +304,24 @@ class MPCAgent:
     @torch.no_grad()
     def _float32_recheck(self, obs: torch.Tensor, result, threshold: float):
         """`result` with its plan replaced by the candidate `recheck_choice` picks among the plan and
-        the last elites (1 + k, H, A), scored in float32 (one rollout each, as the planner scores)."""
+        the last elites (1 + k, H, A), scored in float32. Sampled scores average `recheck_draws`
+        independent particle sets, fresh draws rather than the planner's common ones, so a plan
+        chosen for a lucky draw is judged by others. The elites are scored only when the plan is
+        infeasible there."""
+        draws = self.cfg.planner.recheck_draws if self.sampled else 1
+        rollout = dataclasses.replace(self.cfg.planner.rollout, common_noise=False)
+        weights = self.dynamics.planning_weights(torch.float32)
+
+        def scores(candidates: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            returns, costs = self._scores(obs, candidates.repeat_interleave(draws, 0), weights, rollout=rollout)
+            return returns.view(-1, draws).mean(1), costs.view(-1, draws).mean(1)
+
+        plan_return, plan_cost = scores(result.plan[None])
+        if bool(plan_cost[0] <= threshold):
+            return result
+        returns, costs = scores(result.last_elites)
         candidates = torch.cat([result.plan[None], result.last_elites])
-        returns, costs = self._scores(obs, candidates, self.dynamics.planning_weights(torch.float32))
-        pick = recheck_choice(returns, costs, threshold)
+        pick = recheck_choice(torch.cat([plan_return, returns]), torch.cat([plan_cost, costs]), threshold)
         return dataclasses.replace(result, plan=candidates[pick]) if pick else result
 
     def observe(
