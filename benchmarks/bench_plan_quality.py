@@ -33,8 +33,8 @@ or mean-1), `icem-half-crn-4` (icem-half with crn at four particles a member),
 An option name may end in suffixes, each after a `+`: `+bf16` or `+f32`, the option with the
 planner's matmuls in bfloat16 or float32 (otherwise the preset's `auto`, or what
 `--set agent.planner.dtype=...` gives every run); `+recheck` rescores the plan (and, if it is
-infeasible there, the last elites) once more in float32 before acting, and `+recheck-4` does so
-averaging four fresh particle sets where the scoring samples (`agent.planner.float32_recheck`,
+infeasible there, the last elites) once more in float32 before acting, and `+recheck-N` does so
+averaging N fresh particle sets where the scoring samples (`agent.planner.float32_recheck`,
 `agent.planner.recheck_draws`); `+bf16-recheck` is `+bf16+recheck`.
 `--train-only` trains (or resumes) the models and stops, so that a later call can plan with one
 under other settings (`--model OUT/models/TASK`).
@@ -127,17 +127,26 @@ SUFFIXES: dict[str, list[str]] = {  # option suffixes: "icem-crn-1+bf16+recheck"
     "bf16": ["agent.planner.dtype=bfloat16"],
     "f32": ["agent.planner.dtype=float32"],
     "recheck": RECHECK,
-    "recheck-4": [*RECHECK, "agent.planner.recheck_draws=4"],
     "bf16-recheck": ["agent.planner.dtype=bfloat16", *RECHECK],
 }
 
 
+def suffix_overrides(suffix: str) -> list[str]:
+    """A suffix of SUFFIXES, or `recheck-N`: the recheck averaging N fresh particle sets."""
+    if suffix in SUFFIXES:
+        return SUFFIXES[suffix]
+    head, _, draws = suffix.partition("-")
+    if head == "recheck" and draws.isdigit() and int(draws) >= 1:
+        return [*RECHECK, f"agent.planner.recheck_draws={int(draws)}"]
+    raise KeyError(suffix)
+
+
 def option_overrides(option: str) -> list[str]:
-    """The overrides of `option`: a name of OPTIONS, then any suffixes of SUFFIXES ("+bf16+recheck")."""
+    """The overrides of `option`: a name of OPTIONS, then any suffixes ("+bf16+recheck-4")."""
     name, *suffixes = option.split("+")
-    if name not in OPTIONS or any(suffix not in SUFFIXES for suffix in suffixes):
+    if name not in OPTIONS:
         raise KeyError(option)
-    return [*OPTIONS[name], *(o for suffix in suffixes for o in SUFFIXES[suffix])]
+    return [*OPTIONS[name], *(o for suffix in suffixes for o in suffix_overrides(suffix))]
 
 
 PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifies
@@ -477,7 +486,7 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
     if unknown:
         parser.error(
             f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}, "
-            f"each optionally with suffixes of +{', +'.join(SUFFIXES)}"
+            f"each optionally with suffixes of +{', +'.join(SUFFIXES)}, +recheck-N (N fresh particle sets)"
         )
     if args.replicas < 1:
         parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")
