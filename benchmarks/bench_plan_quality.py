@@ -386,7 +386,7 @@ def measure_objective(
     base_ret = np.array(scores["paper"]["planned_return"])
     base_ok = np.array(scores["paper"]["planned_cost"]) <= threshold if threshold is not None else None
     for s in scores.values():
-        ret, cost = np.array(s.pop("planned_return")), np.array(s.pop("planned_cost"))
+        ret, cost = np.array(s["planned_return"]), np.array(s["planned_cost"])  # kept: per state, in order
         diff = ret - base_ret
         s.update(
             {
