@@ -49,11 +49,16 @@ its cost against the threshold, averaged over `--replicas` particle sets drawn t
 option at a state). The reference planned again from a second planner seed (`paper, seed 1`)
 shows how far two plans of equal quality differ. `--seeded-states` drives the reference's
 episodes from planner seed 0, so that its plans along them are the `paper` row itself (the
-reference plans twice, not three times; the states differ from a run without it).
+reference plans twice, not three times; the states differ from a run without it). Its `paper`
+row is then privileged: its warm start is the plan whose first action the episode took, where
+every other row (the rerun too) carries its own, so the rerun and the options plan less well
+against it than against each other. `--driver OPTION` drives the episodes with that option from
+planner seed 2 instead, so that the reference plans along them as every other row does (a
+cheaper driver, e.g. `paper+bf16`, costs less than a third planning of the reference).
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--planner preset|A|B|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
-        [--json docs/results/raw/plan-quality.json] [--fixed-states [--replicas 32] [--seeded-states]]
+        [--json docs/results/raw/plan-quality.json] [--fixed-states [--replicas 32] [--seeded-states | --driver O]]
 """
 
 from __future__ import annotations
@@ -175,6 +180,7 @@ PLANNERS: dict[str, list[str]] = {  # the reference planner every option modifie
         "agent.planner.epsilon=0",  # every iteration run, as timed against OmniSafe
     ],
 }
+DRIVER_SEED = 2  # --driver: the driving planner's seed, neither the reference's (0) nor its rerun's (1)
 PLANNER_SEED = 4242  # --fixed-states: planner k draws its candidates from derive_seed(PLANNER_SEED, k)
 EVAL_SEED = 777  # episode resets: derive_seed(EVAL_SEED, seed), never a training reset (--eval-seed: others)
 
@@ -339,6 +345,7 @@ def measure_objective(
     eval_seed: int,
     replicas: int,
     seeded_states: bool = False,
+    driver: str | None = None,
 ) -> dict:
     """Plan quality at fixed states: every option plans along the reference planner's own episodes
     (its warm start carried from state to state as in an episode), and each plan is scored by the
@@ -348,11 +355,13 @@ def measure_objective(
 
     The episodes are driven from the checkpoint's planner stream, or, with `seeded_states`, from
     planner seed 0: then the driving plans are the `paper` row's own (the same act calls on the
-    same states from the same seed), and the reference is not planned a third time."""
+    same states from the same seed), and the reference is not planned a third time; with `driver`,
+    by that option from DRIVER_SEED."""
     judge, env, _ = frozen_agent(task, run_dir, "paper", threads, planner, seed=0 if seeded_states else None)
-    judge.plan_metrics()
-    paths, driving_plans = reference_states(judge, env, seeds, max_steps, eval_seed)
-    driving_metrics = judge.plan_metrics()
+    driving = judge if driver is None else frozen_agent(task, run_dir, driver, threads, planner, seed=DRIVER_SEED)[0]
+    driving.plan_metrics()
+    paths, driving_plans = reference_states(driving, env, seeds, max_steps, eval_seed)
+    driving_metrics = driving.plan_metrics()
     threshold = judge.threshold if judge.cfg.planner.rule == "constrained" else None
     runs = [("paper", "paper", 0), ("paper, seed 1", "paper", 1)] + [(o, o, 0) for o in options if o != "paper"]
     scores: dict[str, dict] = {}
@@ -476,6 +485,11 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
         help="--fixed-states: drive the episodes from planner seed 0, whose plans are then the paper row (a third "
         "less planning; other states than without it)",
     )
+    parser.add_argument(
+        "--driver",
+        help="--fixed-states: drive the episodes with this option from planner seed 2; the reference then plans "
+        "along them as every row does",
+    )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override, every run")
     parser.add_argument(
         "--train-only", action="store_true", help="train (or resume) each task's model to --train-episodes, then stop"
@@ -483,6 +497,7 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
     args = parser.parse_args()
     tasks, options = args.tasks.split(","), args.options.split(",")
     unknown = sorted(set(tasks) - set(TASKS)) + sorted(o for o in options if not known_option(o))
+    unknown += [args.driver] if args.driver and not known_option(args.driver) else []
     if unknown:
         parser.error(
             f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}, "
@@ -490,6 +505,8 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
         )
     if args.replicas < 1:
         parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")
+    if args.driver and (args.seeded_states or not args.fixed_states):
+        parser.error("--driver drives --fixed-states episodes, and replaces --seeded-states: give one of the two")
     if args.train_only and args.model:
         parser.error("--train-only trains the benchmark's own model; --model names an existing one")
     if args.model and len(tasks) != 1:
@@ -528,6 +545,7 @@ def main() -> None:
         )
         if args.fixed_states:
             result["replicas"], result["seeded_states"] = args.replicas, args.seeded_states
+            result["driver"] = args.driver
             result["tasks"][task] = measure_objective(
                 task,
                 run_dir,
@@ -539,6 +557,7 @@ def main() -> None:
                 args.eval_seed,
                 args.replicas,
                 args.seeded_states,
+                args.driver,
             )
             continue
         result["tasks"][task] = {}
