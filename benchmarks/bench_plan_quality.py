@@ -50,11 +50,11 @@ option at a state). The reference planned again from a second planner seed (`pap
 shows how far two plans of equal quality differ. `--seeded-states` drives the reference's
 episodes from planner seed 0, so that its plans along them are the `paper` row itself (the
 reference plans twice, not three times; the states differ from a run without it). Its `paper`
-row is then privileged: its warm start is the plan whose first action the episode took, where
-every other row (the rerun too) carries its own, so the rerun and the options plan less well
-against it than against each other. `--driver OPTION` drives the episodes with that option from
-planner seed 2 instead, so that the reference plans along them as every other row does (a
-cheaper driver, e.g. `paper+bf16`, costs less than a third planning of the reference).
+row is then the driver's own plans, each warm-started from the plan whose first action the
+episode took, where every other row (the rerun too) carries its own warm start. `--driver OPTION`
+drives the episodes with that option from planner seed 2 instead, so that the reference plans
+along them as every other row does (a cheaper driver, e.g. `paper+bf16`, costs less than a third
+planning of the reference).
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--planner preset|A|B|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
@@ -317,8 +317,7 @@ def plan_score(judge, obs: torch.Tensor, plan: torch.Tensor, replicas: int, seed
     and cost under the frozen model, averaged over `replicas` independent particle sets (drawn from
     `seed`, the same for every option at a state: common random numbers)."""
     p = judge.cfg.planner
-    sampled = p.rollout.propagation == "ts" and p.rollout.noise and judge.dynamics.probabilistic
-    candidates = plan.to(judge.device).expand(replicas if sampled else 1, -1, -1)
+    candidates = plan.to(judge.device).expand(replicas if judge.sampled else 1, -1, -1)
     generator = torch.Generator(device=judge.device).manual_seed(seed)
     returns, costs = rollout_scores(
         judge.dynamics,

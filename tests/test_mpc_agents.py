@@ -267,7 +267,7 @@ def test_the_recheck_of_sampled_scores_averages_fresh_independent_draws():
     """With sampled scoring the recheck runs in float32 planning too: each candidate is scored under
     `recheck_draws` particle sets without the planner's common draws, and the mean decides. Here the
     plan's draws cost 0, 0, 0, 10 (mean 2.5): infeasible at 2, though its first draw alone is not;
-    the elites are scored only then, and the cheaper feasible one of more return is applied."""
+    the elites are scored only then, and the feasible elite of the highest mean return is applied."""
     overrides = ["agent.planner.float32_recheck=true", "agent.planner.recheck_draws=4", "agent.planner.elites=3"]
     overrides += ["agent.planner.dtype=float32", "agent.planner.rollout.common_noise=true"]
     _, agent, obs = agent_with_random_data("cap", 60, overrides=overrides)
