@@ -54,11 +54,14 @@ row is then the driver's own plans, each warm-started from the plan whose first 
 episode took, where every other row (the rerun too) carries its own warm start. `--driver OPTION`
 drives the episodes with that option from planner seed 2 instead, so that the reference plans
 along them as every other row does (a cheaper driver, e.g. `paper+bf16`, costs less than a third
-planning of the reference).
+planning of the reference). `--rerun-seeds 1,3,4` reruns the reference from several planner seeds
+(a row each): a planner seed draws the same random numbers at the same decision in every study,
+so one rerun is one fixed pair of noise streams against the reference's.
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--planner preset|A|B|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
-        [--json docs/results/raw/plan-quality.json] [--fixed-states [--replicas 32] [--seeded-states | --driver O]]
+        [--json docs/results/raw/plan-quality.json]
+        [--fixed-states [--replicas 32] [--seeded-states | --driver O] [--rerun-seeds 1]]
 """
 
 from __future__ import annotations
@@ -345,6 +348,7 @@ def measure_objective(
     replicas: int,
     seeded_states: bool = False,
     driver: str | None = None,
+    rerun_seeds: tuple[int, ...] = (1,),
 ) -> dict:
     """Plan quality at fixed states: every option plans along the reference planner's own episodes
     (its warm start carried from state to state as in an episode), and each plan is scored by the
@@ -362,7 +366,8 @@ def measure_objective(
     paths, driving_plans = reference_states(driving, env, seeds, max_steps, eval_seed)
     driving_metrics = driving.plan_metrics()
     threshold = judge.threshold if judge.cfg.planner.rule == "constrained" else None
-    runs = [("paper", "paper", 0), ("paper, seed 1", "paper", 1)] + [(o, o, 0) for o in options if o != "paper"]
+    reruns = [(f"paper, seed {k}", "paper", k) for k in rerun_seeds]
+    runs = [("paper", "paper", 0), *reruns] + [(o, o, 0) for o in options if o != "paper"]
     scores: dict[str, dict] = {}
     for name, option, planner_seed in runs:
         agent, _, agent_cfg = frozen_agent(task, run_dir, option, threads, planner, seed=planner_seed)
@@ -489,6 +494,11 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
         help="--fixed-states: drive the episodes with this option from planner seed 2; the reference then plans "
         "along them as every row does",
     )
+    parser.add_argument(
+        "--rerun-seeds",
+        default="1",
+        help="--fixed-states: planner seeds of the reference's reruns, comma-separated (each a row; not 0 or 2)",
+    )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override, every run")
     parser.add_argument(
         "--train-only", action="store_true", help="train (or resume) each task's model to --train-episodes, then stop"
@@ -506,6 +516,12 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
         parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")
     if args.driver and (args.seeded_states or not args.fixed_states):
         parser.error("--driver drives --fixed-states episodes, and replaces --seeded-states: give one of the two")
+    try:
+        args.rerun_seeds = tuple(int(k) for k in args.rerun_seeds.split(","))
+    except ValueError:
+        parser.error(f"--rerun-seeds {args.rerun_seeds!r}: comma-separated integers, e.g. 1,3,4")
+    if {0, DRIVER_SEED} & set(args.rerun_seeds) or len(set(args.rerun_seeds)) != len(args.rerun_seeds):
+        parser.error(f"--rerun-seeds: distinct seeds other than 0 (the reference's) and {DRIVER_SEED} (the driver's)")
     if args.train_only and args.model:
         parser.error("--train-only trains the benchmark's own model; --model names an existing one")
     if args.model and len(tasks) != 1:
@@ -544,7 +560,7 @@ def main() -> None:
         )
         if args.fixed_states:
             result["replicas"], result["seeded_states"] = args.replicas, args.seeded_states
-            result["driver"] = args.driver
+            result["driver"], result["rerun_seeds"] = args.driver, list(args.rerun_seeds)
             result["tasks"][task] = measure_objective(
                 task,
                 run_dir,
@@ -557,6 +573,7 @@ def main() -> None:
                 args.replicas,
                 args.seeded_states,
                 args.driver,
+                args.rerun_seeds,
             )
             continue
         result["tasks"][task] = {}

@@ -21,7 +21,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-RERUN = "paper, seed 1"
+RERUN = "paper, seed "  # the reference rerun from planner seed k: "paper, seed k"
 
 
 def study_points(path: Path) -> tuple[str, list[dict]]:
@@ -35,7 +35,8 @@ def study_points(path: Path) -> tuple[str, list[dict]]:
         raise SystemExit(f"{path}: not a one-task study of bench_plan_quality.py --fixed-states ({err!r})") from err
     if "return_vs_paper" not in base:
         raise SystemExit(f"{path}: an episode study; this plots --fixed-states studies only")
-    allowed = options[RERUN].get("lost_feasibility")
+    rerun = f"{RERUN}{study.get('rerun_seeds', [1])[0]}"  # the bar: the first rerun's lost states
+    allowed = options[rerun].get("lost_feasibility")
     points = []
     for name, m in options.items():
         if name == "paper":
@@ -69,7 +70,7 @@ def main() -> None:
         ax.axhline(1.0, color="0.5", lw=0.8)
         ax.axvline(1.0, color="0.5", lw=0.8)
         for p in points:
-            rerun = p["name"] == RERUN
+            rerun = p["name"].startswith(RERUN)
             ax.scatter(
                 p["flops"],
                 p["return"],
