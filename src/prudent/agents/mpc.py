@@ -44,7 +44,7 @@ from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.planning import elites
 from prudent.planning.cem import ICEM, ShiftedPlan, cem, random_shooting, recheck_choice
 from prudent.planning.precision import resolve_dtype
-from prudent.planning.rollout import RolloutConfig, RolloutFunctions, predict_step, rollout_scores
+from prudent.planning.rollout import RolloutConfig, RolloutFunctions, predict_step, rollout_scores, samples_noise
 from prudent.safety.controllers import KappaController
 
 
@@ -275,8 +275,7 @@ class MPCAgent:
     @property
     def sampled(self) -> bool:
         """Whether the planner's scores sample the model's noise (TS with Gaussian heads)."""
-        r = self.cfg.planner.rollout
-        return r.propagation == "ts" and r.noise and self.dynamics.probabilistic
+        return samples_noise(self.cfg.planner.rollout, self.dynamics)
 
     def _scores(
         self,

@@ -69,6 +69,11 @@ class RolloutFunctions:
     cost: StepFn | None  # None: the learned cost head (clamped to [0, 1])
 
 
+def samples_noise(cfg: RolloutConfig, dynamics: EnsembleDynamics) -> bool:
+    """Whether rollouts under `cfg` sample the model's predicted noise (TS with Gaussian heads)."""
+    return cfg.propagation == "ts" and cfg.noise and dynamics.probabilistic
+
+
 def rollout_scores(
     dynamics: EnsembleDynamics,
     weights: list,
@@ -98,7 +103,7 @@ def rollout_scores(
         act = candidates[:, t].repeat(P, 1).expand(E, P * N, -1)
         mean, std = dynamics.predict(state, act, weights)
         delta = mean[..., :O]
-        if cfg.propagation == "ts" and cfg.noise and dynamics.probabilistic:
+        if samples_noise(cfg, dynamics):
             if cfg.common_noise:  # row p * N + n takes particle p's draw, whatever its candidate n
                 noise = torch.randn((E, P, 1, O), generator=generator, device=delta.device).expand(E, P, N, O)
                 noise = noise.reshape(E, P * N, O)
