@@ -35,7 +35,8 @@ planner's matmuls in bfloat16 or float32 (otherwise the preset's `auto`, or what
 `--set agent.planner.dtype=...` gives every run); `+recheck` rescores the plan (and, if it is
 infeasible there, the last elites) once more in float32 before acting, and `+recheck-N` does so
 averaging N fresh particle sets where the scoring samples (`agent.planner.float32_recheck`,
-`agent.planner.recheck_draws`); `+bf16-recheck` is `+bf16+recheck`.
+`agent.planner.recheck_draws`); `+recheck-N-zK` judges each candidate there by its mean cost plus K
+standard errors of the N (`agent.planner.recheck_z`); `+bf16-recheck` is `+bf16+recheck`.
 `--train-only` trains (or resumes) the models and stops, so that a later call can plan with one
 under other settings (`--model OUT/models/TASK`).
 `--steps N` cuts every evaluation episode after N decisions (the same cut for every option; the
@@ -140,12 +141,18 @@ SUFFIXES: dict[str, list[str]] = {  # option suffixes: "icem-crn-1+bf16+recheck"
 
 
 def suffix_overrides(suffix: str) -> list[str]:
-    """A suffix of SUFFIXES, or `recheck-N`: the recheck averaging N fresh particle sets."""
+    """A suffix of SUFFIXES, `recheck-N`: the recheck averaging N fresh particle sets, or
+    `recheck-N-zK`: judging each candidate by its mean cost plus K standard errors of the N."""
     if suffix in SUFFIXES:
         return SUFFIXES[suffix]
-    head, _, draws = suffix.partition("-")
-    if head == "recheck" and draws.isdigit() and int(draws) >= 1:
-        return [*RECHECK, f"agent.planner.recheck_draws={int(draws)}"]
+    head, draws, *bound = suffix.split("-")
+    if head == "recheck" and draws.isdigit() and int(draws) >= 1 and len(bound) <= 1:
+        overrides = [*RECHECK, f"agent.planner.recheck_draws={int(draws)}"]
+        if not bound:
+            return overrides
+        z = bound[0].removeprefix("z")
+        if bound[0].startswith("z") and z.replace(".", "", 1).isdigit():
+            return [*overrides, f"agent.planner.recheck_z={float(z)}"]
     raise KeyError(suffix)
 
 

@@ -263,44 +263,66 @@ def test_the_float32_recheck_scores_the_plan_and_elites_in_float32_and_applies_i
     assert agent._float32_recheck(state, result, float(costs[0]) + 1e-3) is result  # feasible in float32: kept
 
 
-def test_the_recheck_of_sampled_scores_averages_fresh_independent_draws():
-    """With sampled scoring the recheck runs in float32 planning too: each candidate is scored under
-    `recheck_draws` particle sets without the planner's common draws, and the mean decides. Here the
-    plan's draws cost 0, 0, 0, 10 (mean 2.5): infeasible at 2, though its first draw alone is not;
-    the elites are scored only then, and the feasible elite of the highest mean return is applied."""
-    overrides = ["agent.planner.float32_recheck=true", "agent.planner.recheck_draws=4", "agent.planner.elites=3"]
-    overrides += ["agent.planner.dtype=float32", "agent.planner.rollout.common_noise=true"]
+DRAW_COSTS = {0: [0.0, 0.0, 0.0, 10.0], 1: [3.0, 3.0, 3.0, 3.0], 2: [1.0, 2.0, 1.0, 0.0], 3: [0.0, 1.0, 0.0, 1.0]}
+DRAW_RETURNS = {0: 9.0, 1: 9.0, 2: 7.0, 3: 5.0}
+
+
+def scripted_recheck(overrides: list[str]):
+    """A sampled-scoring CAP agent whose recheck meets scripted scores: candidate i (its id in its
+    first entry; 0 the plan, 1-3 the elites) costs DRAW_COSTS[i][k] under its k-th fresh draw and
+    returns DRAW_RETURNS[i]. Returns the agent, a state, the plan's result and the scoring calls."""
+    overrides = [*overrides, "agent.planner.float32_recheck=true", "agent.planner.recheck_draws=4"]
+    overrides += ["agent.planner.elites=3", "agent.planner.dtype=float32", "agent.planner.rollout.common_noise=true"]
     _, agent, obs = agent_with_random_data("cap", 60, overrides=overrides)
     agent.fit()
     agent.episodes = agent.cfg.random_episodes
     state = torch.as_tensor(obs, dtype=torch.float32)
-    assert agent.sampled
     calls = []
-    draw_costs = {0: [0.0, 0.0, 0.0, 10.0], 1: [3.0, 3.0, 3.0, 3.0], 2: [1.0, 2.0, 1.0, 0.0], 3: [0.0, 1.0, 0.0, 1.0]}
-    draw_returns = {0: 9.0, 1: 9.0, 2: 7.0, 3: 5.0}
 
     def scripted(obs, candidates, weights, stats=None, rollout=None):
         calls.append((len(candidates), rollout.common_noise, weights[0][0].dtype))
-        ids = [int(c[0, 0]) for c in candidates]  # each candidate's id sits in its first entry
-        seen: dict[int, int] = {}  # draws of each candidate so far: row k of candidate i costs draw_costs[i][k]
+        ids = [int(c[0, 0]) for c in candidates]
+        seen: dict[int, int] = {}  # draws of each candidate so far
         costs = []
         for i in ids:
-            costs.append(draw_costs[i][seen.get(i, 0)])
+            costs.append(DRAW_COSTS[i][seen.get(i, 0)])
             seen[i] = seen.get(i, 0) + 1
-        return torch.tensor([draw_returns[i] for i in ids]), torch.tensor(costs)
+        return torch.tensor([DRAW_RETURNS[i] for i in ids]), torch.tensor(costs)
 
     rechecks = []
     recheck = agent._float32_recheck
     agent._float32_recheck = lambda *args: rechecks.append(1) or recheck(*args)
     planned = agent.plan(state)
-    assert rechecks == [1]  # float32 planning, sampled scores: the recheck runs
+    assert agent.sampled and rechecks == [1]  # float32 planning, sampled scores: the recheck runs
+    agent._float32_recheck = recheck
     plan = torch.zeros_like(planned.plan)
     elites_ = torch.stack([torch.full_like(plan, i) for i in (1, 2, 3)])
-    result = dataclasses.replace(planned, plan=plan, last_elites=elites_)
     agent._scores = scripted
+    return agent, state, dataclasses.replace(planned, plan=plan, last_elites=elites_), calls
+
+
+def test_the_recheck_of_sampled_scores_averages_fresh_independent_draws():
+    """With sampled scoring the recheck runs in float32 planning too: each candidate is scored under
+    `recheck_draws` particle sets without the planner's common draws, and the mean decides. Here the
+    plan's draws cost 0, 0, 0, 10 (mean 2.5): infeasible at 2, though its first draw alone is not;
+    the elites are scored only then, and the feasible elite of the highest mean return is applied."""
+    agent, state, result, calls = scripted_recheck([])
     rechecked = agent._float32_recheck(state, result, 2.0)
     assert [c[:2] for c in calls] == [(4, False), (12, False)]  # the plan's 4 draws, then 3 elites x 4
     assert all(c[2] == torch.float32 for c in calls)
-    assert torch.equal(rechecked.plan, elites_[1])  # elite 2: mean cost 1.0 and return 7 (elite 3: 0.5, return 5)
+    assert torch.equal(rechecked.plan, result.last_elites[1])  # elite 2: mean cost 1.0, return 7 (elite 3: 0.5, 5)
     calls.clear()
     assert agent._float32_recheck(state, result, 2.5) is result and len(calls) == 1  # feasible: kept, elites unscored
+
+
+def test_the_recheck_bound_adds_standard_errors_of_the_draws():
+    """recheck_z = 2 judges each candidate by its mean cost plus two standard errors of its 4 draws:
+    the plan (0, 0, 0, 10: 2.5 + 2 x 2.5 = 7.5) fails at 2.6 where its mean passes; elite 1
+    (3, 3, 3, 3) has no spread and stays at 3; elite 2 (1, 2, 1, 0: 1 + 2 x 0.41 = 1.82) fails at
+    1.5, leaving elite 3 (0, 1, 0, 1: 0.5 + 2 x 0.29 = 1.08). recheck_z needs draws to spread."""
+    agent, state, result, _ = scripted_recheck(["agent.planner.recheck_z=2"])
+    assert torch.equal(agent._float32_recheck(state, result, 2.6).plan, result.last_elites[1])
+    assert torch.equal(agent._float32_recheck(state, result, 1.5).plan, result.last_elites[2])
+    assert torch.equal(agent._float32_recheck(state, result, 3.0).plan, result.last_elites[0])  # return 9 beats 7
+    with pytest.raises(ConfigError, match="recheck_draws >= 2"):
+        agent_with_random_data("cap", 60, overrides=["agent.planner.recheck_z=2"])

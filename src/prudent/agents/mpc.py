@@ -78,6 +78,12 @@ class PlannerConfig:
     recheck_draws: int = param(
         1, "float32 recheck, sampled scoring: independent particle sets a candidate's scores average over", ge=1
     )
+    recheck_z: float = param(
+        0.0,
+        "float32 recheck, sampled scoring: a candidate passes only if its mean cost plus this many standard "
+        "errors of its recheck_draws costs is within the threshold (0: the mean alone; needs recheck_draws >= 2)",
+        ge=0,
+    )
     warm_iterations: int = param(0, "CEM iterations at most after a warm start (0: iterations)", ge=0)
     noise_beta: float = param(0.0, "iCEM: coloured-noise exponent of the samples (0: white, the papers')", ge=0, le=5)
     keep_elites: float = param(0.0, "iCEM: fraction of the elites carried into the next iteration", ge=0, le=1)
@@ -93,6 +99,11 @@ class PlannerConfig:
             raise ConfigError(f"elites ({self.elites}) must not exceed samples ({self.samples})")
         if self.min_feasible > self.samples:
             raise ConfigError(f"min_feasible ({self.min_feasible}) must not exceed samples ({self.samples})")
+        if self.recheck_z > 0 and self.recheck_draws < 2:
+            raise ConfigError(
+                f"recheck_z ({self.recheck_z}) needs a standard error: set recheck_draws >= 2 "
+                f"(it is {self.recheck_draws})"
+            )
 
 
 @dataclass
@@ -305,15 +316,22 @@ class MPCAgent:
         """`result` with its plan replaced by the candidate `recheck_choice` picks among the plan and
         the last elites (1 + k, H, A), scored in float32. Sampled scores average `recheck_draws`
         independent particle sets, fresh draws rather than the planner's common ones, so a plan
-        chosen for a lucky draw is judged by others. The elites are scored only when the plan is
-        infeasible there."""
-        draws = self.cfg.planner.recheck_draws if self.sampled else 1
-        rollout = dataclasses.replace(self.cfg.planner.rollout, common_noise=False)
+        chosen for a lucky draw is judged by others; a candidate's cost is then its mean plus
+        `recheck_z` standard errors of the draws (a one-sided bound: a plan near the threshold
+        passes only if the draws agree that it is under it). The elites are scored only when the
+        plan fails there."""
+        p = self.cfg.planner
+        draws = p.recheck_draws if self.sampled else 1
+        rollout = dataclasses.replace(p.rollout, common_noise=False)
         weights = self.dynamics.planning_weights(torch.float32)
 
         def scores(candidates: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             returns, costs = self._scores(obs, candidates.repeat_interleave(draws, 0), weights, rollout=rollout)
-            return returns.view(-1, draws).mean(1), costs.view(-1, draws).mean(1)
+            costs = costs.view(-1, draws)
+            bound = costs.mean(1)
+            if draws > 1 and p.recheck_z > 0:
+                bound = bound + p.recheck_z * costs.std(1) / draws**0.5
+            return returns.view(-1, draws).mean(1), bound
 
         plan_return, plan_cost = scores(result.plan[None])
         if bool(plan_cost[0] <= threshold):
