@@ -177,6 +177,25 @@ def test_rce_goal_experiment_end_to_end(tmp_path):
     assert model_free["results"]["PointGoal1-v0"]["cpo"]["episodes"] == 3  # its own budget
 
 
+def test_rce_goal_runs_hold_the_papers_first_10000_steps_by_default():
+    """Without --episodes each run is long enough for Table I's measure: the fewest episodes that
+    reach 10,000 steps (the Point's 100 decisions an episode, the Car's 75); --episodes sets all."""
+    from prudent.experiments import rce_goal
+    from prudent.experiments.reproduction import episode_budgets
+
+    for task, n in rce_goal.TASK_EPISODES.items():
+        steps = envs.make(task).unwrapped.max_episode_steps
+        assert (n - 1) * steps < rce_goal.STEPS <= n * steps, task
+    rep, tasks = rce_goal.REPRODUCTION, ["PointGoal2-v0", "CarGoal1-v0"]
+    budgets = episode_budgets(rep, tasks, ["rce", "cpo"], None, 7)
+    assert budgets == {("PointGoal2-v0", "rce"): 100, ("CarGoal1-v0", "rce"): 134, ("PointGoal2-v0", "cpo"): 7,
+                       ("CarGoal1-v0", "cpo"): 7}  # fmt: skip
+    assert set(episode_budgets(rep, tasks, ["rce"], 5, 7).values()) == {5}
+    assert rce_goal.budget_label({"PointGoal1-v0": 100, "CarGoal1-v0": 134, "CarGoal2-v0": 134}) == (
+        "episodes per task: 100 (PointGoal1-v0); 134 (CarGoal1-v0, CarGoal2-v0)"
+    )
+
+
 def test_pseudo_lidar_option():
     env = envs.make("PointGoal1-v0", observation="lidar")
     obs, _ = env.reset(seed=0)

@@ -2,8 +2,9 @@
 
 Every (task, method, seed) is an ordinary `prudent train` run under OUT/runs/TASK/METHOD-sSEED.
 Per task and method the summary holds the paper's Table I measure, the summed cost of the first
-10,000 environment steps (100 episodes of the Point, 133 of the Car; mean over seeds, and the
-steps actually summed where the runs are shorter), the mean return of the last 10 episodes, the
+10,000 environment steps (mean over seeds, and the steps actually summed where the runs are
+shorter; without `--episodes` each run holds them: 100 episodes of the Point, 134 of the Car,
+whose 133 episodes of 75 decisions end at step 9,975), the mean return of the last 10 episodes, the
 mean per-decision planning time, and the reward and cost curves; table.md sets them beside the
 paper's figures and curves-TASK.png draws the curves like Fig. 3.
 
@@ -71,10 +72,22 @@ PRESETS: dict[str, dict[str, list[str]]] = {
     },
 }
 STEPS, LAST = 10_000, 10
+# Episodes that hold the first STEPS steps: the Point's episodes are 100 decisions, the Car's 75.
+TASK_EPISODES = {"PointGoal1-v0": 100, "PointGoal2-v0": 100, "CarGoal1-v0": 134, "CarGoal2-v0": 134}
+
+
+def budget_label(episodes: int | dict[str, int]) -> str:
+    """`N episodes`, or per task where the tasks' budgets differ."""
+    if isinstance(episodes, int):
+        return f"{episodes} episodes"
+    by_count: dict[int, list[str]] = {}
+    for task, n in episodes.items():
+        by_count.setdefault(n, []).append(task)
+    return "episodes per task: " + "; ".join(f"{n} ({', '.join(ts)})" for n, ts in by_count.items())
 
 
 def table(summary: dict) -> list[str]:
-    budget = f"{seeds_label(summary['seeds'])} x {summary['episodes']} episodes, preset `{summary['preset']}`"
+    budget = f"{seeds_label(summary['seeds'])} x {budget_label(summary['episodes'])}, preset `{summary['preset']}`"
     lines = [
         f"# RCE paper Table I: {budget}",
         "",
@@ -124,6 +137,7 @@ REPRODUCTION = Reproduction(
     default_tasks=TASKS,
     seeds=3,
     episodes=100,
+    task_episodes=TASK_EPISODES,
     out="runs/rce-goal",
     measures={
         "episodes": episodes,

@@ -166,6 +166,7 @@ class Reproduction:
     cost_limit_line: bool = True
     x_axis: str = "episode"  # or "env_steps": the figures' x (then a curve of every entry)
     multi_task: bool = False  # runs under runs/TASK/ and a figure per task, however many tasks run
+    task_episodes: Mapping[str, int] = field(default_factory=dict)  # without --episodes: per task, else `episodes`
     method_kind: str = "method(s)"  # how errors name the methods
 
     # ----- the command line -------------------------------------------------------------------
@@ -201,7 +202,12 @@ class Reproduction:
                             help="measure every run at its first N episodes (0: all it has)")  # fmt: skip
         parser.add_argument("--first-steps", type=nonnegative_int, default=0, metavar="N",
                             help="measure every run up to the episode that reaches N env steps (0: all)")  # fmt: skip
-        add_sweep_arguments(parser, seeds=self.seeds, episodes=self.episodes, out=self.out)
+        per_task = ", ".join(f"{n} on {t}" for t, n in self.task_episodes.items())
+        episodes_help = f"episodes of every run (default: {per_task}, {self.episodes} on any other task)"
+        if self.task_episodes:
+            add_sweep_arguments(parser, seeds=self.seeds, episodes=None, out=self.out, episodes_help=episodes_help)
+        else:
+            add_sweep_arguments(parser, seeds=self.seeds, episodes=self.episodes, out=self.out)
 
     def reproduce(self, argv: Sequence[str] = (), progress: bool = False) -> dict:
         """Run it from Python with the command line's arguments (`["--seeds", "2", ...]`)."""
@@ -242,6 +248,21 @@ def run_dir(rep: Reproduction, runs: Path, tasks: Sequence[str], task: str, meth
     return (runs / task if _per_task(rep, tasks) else runs) / f"{method}-s{seed}"
 
 
+def model_based_episodes(rep: Reproduction, task: str, episodes: int | None) -> int:
+    """Episodes of a model-based run on `task`: `episodes` (--episodes) if given, else the
+    declaration's `task_episodes` for the task, else its `episodes`."""
+    return episodes or rep.task_episodes.get(task, rep.episodes)
+
+
+def episode_budgets(
+    rep: Reproduction, tasks: Sequence[str], methods: Sequence[str], episodes: int | None, mf_episodes: int | None
+) -> dict[tuple[str, str], int]:
+    """Episodes of each (task, method)'s runs: `mf_episodes` for the model-free methods of a
+    reproduction that gives them their own budget, else `model_based_episodes`."""
+    own = {m: rep.mf_episodes is not None and rep.methods[m].model_free for m in methods}
+    return {(t, m): mf_episodes if own[m] else model_based_episodes(rep, t, episodes) for t in tasks for m in methods}
+
+
 def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     """Run (or resume) every job of the reproduction and write its summary, table and figures."""
     from prudent import envs
@@ -264,13 +285,20 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
             resolve_config(
                 rep.methods[m].algo, task, overrides=[*overrides[m], *rep.methods[m].task_overrides.get(task, ())]
             )
-    own_budget = rep.mf_episodes is not None  # model-free methods run for --mf-episodes
-    budget = {m: args.mf_episodes if own_budget and rep.methods[m].model_free else args.episodes for m in methods}
+    budget = episode_budgets(rep, tasks, methods, args.episodes, getattr(args, "mf_episodes", None))
+    task_budget = {t: model_based_episodes(rep, t, args.episodes) for t in tasks}
     task_overrides = {
         (t, m): [*overrides[m], *rep.methods[m].task_overrides.get(t, ())] for t in tasks for m in methods
     }
     jobs = [
-        (task, rep.methods[m].algo, seed, budget[m], run_dir(rep, runs, tasks, task, m, seed), task_overrides[task, m])
+        (
+            task,
+            rep.methods[m].algo,
+            seed,
+            budget[task, m],
+            run_dir(rep, runs, tasks, task, m, seed),
+            task_overrides[task, m],
+        )
         for seed in seeds
         for task in tasks
         for m in methods
@@ -313,7 +341,9 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         "tasks": tasks,
         "methods": methods,
         "seeds": seeds,
-        "episodes": args.episodes,
+        "episodes": task_budget
+        if len(set(task_budget.values())) > 1
+        else next(iter(task_budget.values()), rep.episodes),
         **({"model_free_episodes": args.mf_episodes} if rep.mf_episodes is not None else {}),
         **({"model_free_steps": args.mf_steps} if getattr(args, "mf_steps", 0) else {}),
         **({"preset": args.preset} if rep.presets else {}),

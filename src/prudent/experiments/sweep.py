@@ -237,15 +237,20 @@ def plot_curves(
     )
 
 
-def add_sweep_arguments(parser: argparse.ArgumentParser, seeds: int, episodes: int, out: str) -> None:
-    """--seeds, --episodes, --workers, --set and --out, with an experiment's defaults."""
+def add_sweep_arguments(
+    parser: argparse.ArgumentParser, seeds: int, episodes: int | None, out: str, episodes_help: str | None = None
+) -> None:
+    """--seeds, --episodes, --workers, --set and --out, with an experiment's defaults (episodes None:
+    the experiment sets them per task, as `episodes_help` says)."""
     parser.add_argument(
         "--seeds",
         type=parse_seeds,
         default=seed_list(seeds),
         help="a count (3: seeds 0-2) or a list of seeds (1,2; seed 1 alone: 1,)",
     )
-    parser.add_argument("--episodes", type=positive_int, default=episodes, help="episodes of every run")
+    parser.add_argument(
+        "--episodes", type=positive_int, default=episodes, help=episodes_help or "episodes of every run"
+    )
     parser.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
     parser.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster")
