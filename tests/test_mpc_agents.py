@@ -77,8 +77,9 @@ def test_the_fast_rce_planner_changes_only_how_candidates_are_sampled():
 
 
 def test_the_fast_cap_planner_changes_only_how_candidates_are_sampled_and_scored():
-    """configs/fast/cap.yaml (planner-bench.md): iCEM with one common particle draw a member; the
-    model, the objective, the elite rule, the samples and the iterations stay the paper's."""
+    """configs/fast/cap.yaml (planner-bench.md): iCEM with half the samples and one common particle
+    draw a member, and a float32 recheck under 8 fresh draws with a two-standard-error bound; the
+    model, the objective, the elite rule and the iterations stay the paper's."""
     _, paper = resolve_config("cap", "HalfCheetahVelocity-v0")
     _, fast = resolve_config("cap", "HalfCheetahVelocity-v0", CONFIG_DIR / "fast" / "cap.yaml")
     rollout = changed_fields(paper.planner.rollout, fast.planner.rollout)
@@ -86,10 +87,14 @@ def test_the_fast_cap_planner_changes_only_how_candidates_are_sampled_and_scored
     planner = changed_fields(paper.planner, fast.planner)
     planner.pop("rollout")
     assert planner == {
+        "samples": (500, 250),
         "noise_beta": (0.0, 2.0),
         "keep_elites": (0.0, 0.3),
         "population_decay": (1.0, 1.25),
         "shift_elites": (False, True),
+        "float32_recheck": (False, True),
+        "recheck_draws": (1, 8),
+        "recheck_z": (0.0, 2.0),
     }
     assert vars(paper.dynamics) == vars(fast.dynamics)
     assert (paper.kappa, paper.kappa_lr, paper.adaptive_kappa) == (fast.kappa, fast.kappa_lr, fast.adaptive_kappa)

@@ -1,17 +1,23 @@
 # A cheaper CAP planner (overrides for `prudent train cap ENV --config configs/fast/cap.yaml`):
 # iCEM's settings (coloured noise beta 2, 30% of the elites kept into the next iteration and
-# shifted into the next decision, the population shrinking by 1.25 per iteration) with one
-# sampled particle a member, the same draw for every candidate (common random numbers) instead of
-# four independent ones. Measured on frozen HalfCheetahVelocity CAP models at fixed states
-# (docs/results/planner-bench.md, "At size A on CAP, at fixed states"): 5.7x fewer model FLOPs and
-# 5.7x less time a decision than size A's planner (horizon 7), planned return 11.9% above it, every
-# state feasible (120 states). On this preset's own planner (size B, horizon 30) it plans 2.1%
-# better in 5.5x less time but loses feasibility at more states than a rerun of the paper's
-# planner (18 against 13 of 120): at a binding constraint it is not yet equal quality.
+# shifted into the next decision, the population shrinking by 1.25 per iteration) with half the
+# samples and one sampled particle a member, the same draw for every candidate (common random
+# numbers) instead of four independent ones; before acting, the plan is scored once more in
+# float32 under 8 fresh independent draws and applied only if its mean cost plus two standard
+# errors is within the threshold (else the best such elite). Measured on frozen
+# HalfCheetahVelocity CAP models at fixed states at this preset's planner (size B, horizon 30;
+# docs/results/planner-bench.md, "Round 6"), chosen on tuning states and reported on fresh ones
+# of another model: no feasible plan lost (60 of 60 feasible, the float32 reference 54), planned
+# return +1.7%, 15x less time a decision than the paper's planner in float32 (0.09 of its model
+# FLOPs; in bfloat16 on AVX-512 BF16, float32 where `auto` keeps it).
 agent:
   planner:
+    samples: 250
     noise_beta: 2.0
     keep_elites: 0.3
     population_decay: 1.25
     shift_elites: true
+    float32_recheck: true
+    recheck_draws: 8
+    recheck_z: 2.0
     rollout: {particles: 1, common_noise: true}
