@@ -14,8 +14,10 @@ OUT/runs/[TASK/]METHOD-sSEED (finished runs are kept, interrupted ones resumed: 
 - curves.png (curves-TASK.png per task when there are several).
 
 Every reproduction takes `--methods` (alias `--algos`), `--tasks` (alias `--env`), `--seeds`,
-`--episodes`, `--workers`, `--set` and `--out`, `--preset` / `--mf-episodes` and `--mf-steps` where
-it has presets / model-free methods, the backend's options, `--summary-only` (run nothing: the
+`--episodes` (every run's; without it the declaration's `task_episodes` per task, e.g. rce-goal's
+runs hold each task's first 10,000 steps, else its `episodes`), `--workers`, `--set` and
+`--out`, `--preset` / `--mf-episodes` and `--mf-steps` where it has presets / model-free methods,
+the backend's options, `--summary-only` (run nothing: the
 summary and table of the runs as they stand, e.g. while they are still running), `--partial`
 (with `--summary-only`: each cell over the seeds whose runs have started; tables that say so name
 them, e.g. rce-goal's), `--first-episodes N` (measure every run at its first N episodes: runs of
@@ -287,6 +289,9 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
             )
     budget = episode_budgets(rep, tasks, methods, args.episodes, getattr(args, "mf_episodes", None))
     task_budget = {t: model_based_episodes(rep, t, args.episodes) for t in tasks}
+    episodes_label = (
+        task_budget if len(set(task_budget.values())) > 1 else next(iter(task_budget.values()), rep.episodes)
+    )
     task_overrides = {
         (t, m): [*overrides[m], *rep.methods[m].task_overrides.get(t, ())] for t in tasks for m in methods
     }
@@ -341,9 +346,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         "tasks": tasks,
         "methods": methods,
         "seeds": seeds,
-        "episodes": task_budget
-        if len(set(task_budget.values())) > 1
-        else next(iter(task_budget.values()), rep.episodes),
+        "episodes": episodes_label,
         **({"model_free_episodes": args.mf_episodes} if rep.mf_episodes is not None else {}),
         **({"model_free_steps": args.mf_steps} if getattr(args, "mf_steps", 0) else {}),
         **({"preset": args.preset} if rep.presets else {}),
