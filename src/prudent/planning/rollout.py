@@ -99,11 +99,12 @@ def rollout_scores(
     cost_sum = torch.zeros(N, device=obs.device)
     prefix_max = torch.full((N,), -torch.inf, device=obs.device) if cfg.cost_mode == "episode_prefix" else None
     u_sum = torch.zeros((), device=obs.device)
+    sampled = samples_noise(cfg, dynamics)
     for t in range(H):
         act = candidates[:, t].repeat(P, 1).expand(E, P * N, -1)
         mean, std = dynamics.predict(state, act, weights)
         delta = mean[..., :O]
-        if samples_noise(cfg, dynamics):
+        if sampled:
             if cfg.common_noise:  # row p * N + n takes particle p's draw, whatever its candidate n
                 noise = torch.randn((E, P, 1, O), generator=generator, device=delta.device).expand(E, P, N, O)
                 noise = noise.reshape(E, P * N, O)
