@@ -517,7 +517,8 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
     if unknown:
         parser.error(
             f"unknown task or option {unknown}; valid: {', '.join(TASKS)}; {', '.join(OPTIONS)}, "
-            f"each optionally with suffixes of +{', +'.join(SUFFIXES)}, +recheck-N (N fresh particle sets)"
+            f"each optionally with suffixes of +{', +'.join(SUFFIXES)}, +recheck-N (N fresh particle sets), "
+            "+recheck-N-zK (and a K-standard-error bound)"
         )
     if args.replicas < 1:
         parser.error(f"--replicas {args.replicas}: needs at least 1 particle set per plan score")
