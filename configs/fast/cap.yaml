@@ -9,7 +9,9 @@
 # docs/results/planner-bench.md, "Round 6"), chosen on tuning states and reported on fresh ones
 # of another model: no feasible plan lost (60 of 60 feasible, the float32 reference 54), planned
 # return +1.7%, 15x less time a decision than the paper's planner in float32 (0.09 of its model
-# FLOPs; in bfloat16 on AVX-512 BF16, float32 where `auto` keeps it).
+# FLOPs; in bfloat16 on AVX-512 BF16, float32 where `auto` keeps it). On a second model (training
+# seed 1) it fails that rule's return test: 0.71 of the paper planner's planned return, whose
+# plans there are over the limit at 38 of 60 states (the choice is feasible at 56).
 agent:
   planner:
     samples: 250
