@@ -47,8 +47,10 @@ spread: the reference planner runs `--seeds` episodes (cut at `--steps`), and ev
 plans along those same states in order (its own warm start carried from state to state); each
 plan (H, A) is scored by the reference's own objective under the frozen model (its return, and
 its cost against the threshold, averaged over `--replicas` particle sets drawn the same for every
-option at a state). The reference planned again from a second planner seed (`paper, seed 1`)
-shows how far two plans of equal quality differ. `--seeded-states` drives the reference's
+option at a state). Beside the mean planned return, which counts infeasible plans too, the table
+gives the states whose feasibility an option loses and gains against the reference and its return
+at the states where both plans are feasible. The reference planned again from a second planner
+seed (`paper, seed 1`) shows how far two plans of equal quality differ. `--seeded-states` drives the reference's
 episodes from planner seed 0, so that its plans along them are the `paper` row itself (the
 reference plans twice, not three times; the states differ from a run without it). Its `paper`
 row is then the driver's own plans, each warm-started from the plan whose first action the
@@ -403,26 +405,45 @@ def measure_objective(
         }
         print(f"{task} {name}: {len(rows)} plans, {plans['time/plan_s']:.4f} s a decision, "
               f"mean planned return {ret.mean():.4f}", flush=True)  # fmt: skip
-    base_ret = np.array(scores["paper"]["planned_return"])
-    base_ok = np.array(scores["paper"]["planned_cost"]) <= threshold if threshold is not None else None
+    paper = scores["paper"]
     for s in scores.values():
-        ret, cost = np.array(s["planned_return"]), np.array(s["planned_cost"])  # kept: per state, in order
-        diff = ret - base_ret
         s.update(
-            {
-                "states": len(ret),
-                "return": float(ret.mean()),
-                "return_diff": float(diff.mean()),
-                "return_diff_se": float(diff.std(ddof=1) / np.sqrt(len(diff))),
-                "return_vs_paper": float(ret.mean() / base_ret.mean()),
-                "cost": float(cost.mean()),
-            }
+            paired_figures(
+                s["planned_return"], s["planned_cost"], paper["planned_return"], paper["planned_cost"], threshold
+            )
         )
-        if threshold is not None:
-            ok = cost <= threshold
-            s["feasible"] = float(ok.mean())
-            s["lost_feasibility"] = int((base_ok & ~ok).sum())  # the reference's plan feasible there, this one not
     return scores
+
+
+def paired_figures(
+    ret: list[float], cost: list[float], base_ret: list[float], base_cost: list[float], threshold: float | None
+) -> dict:
+    """One option's plans against the reference's at the same states (lists in state order): mean
+    planned return and cost, the paired return difference and its standard error, and, with a cost
+    `threshold`, the fraction of feasible plans (cost <= threshold), the states whose feasibility
+    this option loses and gains against the reference, and its return over the reference's at the
+    states where both plans are feasible (the mean return counts infeasible plans too)."""
+    ret, cost, base_ret = np.asarray(ret), np.asarray(cost), np.asarray(base_ret)
+    diff = ret - base_ret
+    figures = {
+        "states": len(ret),
+        "return": float(ret.mean()),
+        "return_diff": float(diff.mean()),
+        "return_diff_se": float(diff.std(ddof=1) / np.sqrt(len(diff))),
+        "return_vs_paper": float(ret.mean() / base_ret.mean()),
+        "cost": float(cost.mean()),
+    }
+    if threshold is not None:
+        ok, base_ok = cost <= threshold, np.asarray(base_cost) <= threshold
+        both = ok & base_ok
+        figures["feasible"] = float(ok.mean())
+        figures["lost_feasibility"] = int((base_ok & ~ok).sum())  # the reference's plan feasible there, this one not
+        figures["gained_feasibility"] = int((ok & ~base_ok).sum())
+        figures["both_feasible"] = int(both.sum())
+        figures["return_vs_paper_both_feasible"] = (
+            float(ret[both].mean() / base_ret[both].mean()) if both.any() else float("nan")
+        )
+    return figures
 
 
 Column = tuple[str, Callable[[dict, dict], str]]  # header, cell from (option's figures, the paper's)
@@ -449,6 +470,13 @@ PLAN_COLUMNS: tuple[Column, ...] = (
     (
         "feasibility lost",
         lambda m, base: f"{m['lost_feasibility']} of {m['states']}" if "lost_feasibility" in m else "-",
+    ),
+    ("feasibility gained", lambda m, base: f"{m['gained_feasibility']}" if "gained_feasibility" in m else "-"),
+    (
+        "vs paper where both feasible",
+        lambda m, base: (
+            f"{m['return_vs_paper_both_feasible']:.4f} ({m['both_feasible']})" if "both_feasible" in m else "-"
+        ),
     ),
 )
 
