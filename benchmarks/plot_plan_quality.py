@@ -62,10 +62,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("studies", type=Path, nargs="+", help="JSON files of bench_plan_quality.py --fixed-states")
     parser.add_argument("--out", type=Path, required=True, help="the figure (PNG)")
+    parser.add_argument("--columns", type=int, default=4, help="panels per row")
     args = parser.parse_args()
+    if args.columns < 1:
+        parser.error(f"--columns must be at least 1, got {args.columns}")
     panels = [study_points(p) for p in args.studies]
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
-    for ax, (title, points) in zip(axes[0], panels, strict=True):
+    cols = min(args.columns, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows), squeeze=False)
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
+    for ax, (title, points) in zip(axes.flat, panels, strict=False):
         ax.axhspan(0.99, 1.0, color="0.9", label="within -1% of the reference")
         ax.axhline(1.0, color="0.5", lw=0.8)
         ax.axvline(1.0, color="0.5", lw=0.8)
