@@ -50,8 +50,9 @@ its cost against the threshold, averaged over `--replicas` particle sets drawn t
 option at a state). Beside the mean planned return, which counts infeasible plans too, the table
 gives the states whose feasibility an option loses and gains against the reference and its return
 at the states where both plans are feasible. The reference planned again from a second planner
-seed (`paper, seed 1`) shows how far two plans of equal quality differ. `--seeded-states` drives the reference's
-episodes from planner seed 0, so that its plans along them are the `paper` row itself (the
+seed (`paper, seed 1`) shows how far two plans of equal quality differ. `--seeded-states` drives
+the reference's episodes from planner seed 0, so that its plans along them are the `paper` row
+itself (the
 reference plans twice, not three times; the states differ from a run without it). Its `paper`
 row is then the driver's own plans, each warm-started from the plan whose first action the
 episode took, where every other row (the rerun too) carries its own warm start. `--driver OPTION`
