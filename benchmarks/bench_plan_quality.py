@@ -52,9 +52,8 @@ gives the states whose feasibility an option loses and gains against the referen
 at the states where both plans are feasible. The reference planned again from a second planner
 seed (`paper, seed 1`) shows how far two plans of equal quality differ. `--seeded-states` drives
 the reference's episodes from planner seed 0, so that its plans along them are the `paper` row
-itself (the
-reference plans twice, not three times; the states differ from a run without it). Its `paper`
-row is then the driver's own plans, each warm-started from the plan whose first action the
+itself (the reference plans twice, not three times; the states differ from a run without it).
+Its `paper` row is then the driver's own plans, each warm-started from the plan whose first action the
 episode took, where every other row (the rerun too) carries its own warm start. `--driver OPTION`
 drives the episodes with that option from planner seed 2 instead, so that the reference plans
 along them as every other row does (a cheaper driver, e.g. `paper+bf16`, costs less than a third
