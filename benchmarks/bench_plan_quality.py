@@ -53,9 +53,9 @@ at the states where both plans are feasible. The reference planned again from a 
 seed (`paper, seed 1`) shows how far two plans of equal quality differ. `--seeded-states` drives
 the reference's episodes from planner seed 0, so that its plans along them are the `paper` row
 itself (the reference plans twice, not three times; the states differ from a run without it).
-Its `paper` row is then the driver's own plans, each warm-started from the plan whose first action the
-episode took, where every other row (the rerun too) carries its own warm start. `--driver OPTION`
-drives the episodes with that option from planner seed 2 instead, so that the reference plans
+Its `paper` row is then the driver's own plans, each warm-started from the plan whose first
+action the episode took, where every other row (the rerun too) carries its own warm start.
+`--driver OPTION` drives the episodes with that option from planner seed 2 instead, so that the reference plans
 along them as every other row does (a cheaper driver, e.g. `paper+bf16`, costs less than a third
 planning of the reference). `--rerun-seeds 1,3,4` reruns the reference from several planner seeds
 (a row each): a planner seed draws the same random numbers at the same decision in every study,
