@@ -44,22 +44,22 @@ planner still plans for the whole episode's cost).
 
 `--fixed-states` measures the plans instead of the episodes, paired and without the episodes'
 spread: the reference planner runs `--seeds` episodes (cut at `--steps`), and every option then
-plans along those same states in order (its own warm start carried from state to state); each
-plan (H, A) is scored by the reference's own objective under the frozen model (its return, and
-its cost against the threshold, averaged over `--replicas` particle sets drawn the same for every
-option at a state). Beside the mean planned return, which counts infeasible plans too, the table
-gives the states whose feasibility an option loses and gains against the reference and its return
-at the states where both plans are feasible. The reference planned again from a second planner
-seed (`paper, seed 1`) shows how far two plans of equal quality differ. `--seeded-states` drives
-the reference's episodes from planner seed 0, so that its plans along them are the `paper` row
-itself (the reference plans twice, not three times; the states differ from a run without it).
-Its `paper` row is then the driver's own plans, each warm-started from the plan whose first
-action the episode took, where every other row (the rerun too) carries its own warm start.
-`--driver OPTION` drives the episodes with that option from planner seed 2 instead, so that the reference plans
-along them as every other row does (a cheaper driver, e.g. `paper+bf16`, costs less than a third
-planning of the reference). `--rerun-seeds 1,3,4` reruns the reference from several planner seeds
-(a row each): a planner seed draws the same random numbers at the same decision in every study,
-so one rerun is one fixed pair of noise streams against the reference's.
+plans along those same states in order (its own warm start carried from state to state); each plan
+(H, A) is scored by the reference's own objective under the frozen model (its return, and its cost
+against the threshold, averaged over `--replicas` particle sets drawn the same for every option at
+a state). Beside the mean planned return, which counts infeasible plans too, the table gives the
+states whose feasibility an option loses and gains against the reference and its return at the
+states where both plans are feasible. The reference planned again from a second planner seed
+(`paper, seed 1`) shows how far two plans of equal quality differ. `--seeded-states` drives the
+reference's episodes from planner seed 0, so that its plans along them are the `paper` row itself
+(the reference plans twice, not three times; the states differ from a run without it). Its `paper`
+row is then the driver's own plans, each warm-started from the plan whose first action the episode
+took, where every other row (the rerun too) carries its own warm start. `--driver OPTION` drives
+the episodes with that option from planner seed 2 instead, so that the reference plans along them
+as every other row does (a cheaper driver, e.g. `paper+bf16`, costs less than a third planning of
+the reference). `--rerun-seeds 1,3,4` reruns the reference from several planner seeds (a row each):
+a planner seed draws the same random numbers at the same decision in every study, so one rerun is
+one fixed pair of noise streams against the reference's.
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--planner preset|A|B|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
