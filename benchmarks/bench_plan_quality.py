@@ -412,7 +412,7 @@ def measure_objective(
                 s["planned_return"], s["planned_cost"], paper["planned_return"], paper["planned_cost"], threshold
             )
         )
-    return scores
+    return scores, threshold
 
 
 def paired_figures(
@@ -444,6 +444,38 @@ def paired_figures(
             float(ret[both].mean() / base_ret[both].mean()) if both.any() else float("nan")
         )
     return figures
+
+
+RULES = {
+    "mean": "mean planned return over all states at least 0.99 of the reference's; feasibility lost at "
+    "no more states than the reference's rerun loses (rounds 1-6)",
+    "feasible-first": "feasibility lost at no more states than the rerun loses; feasible at at least "
+    "as many states as the reference; at the states where both are feasible (at least 10), mean "
+    "planned return at least 0.99 of the reference's (round 7)",
+}
+
+
+def verdict(option: dict, rerun: dict, rule: str, min_both: int = 10) -> tuple[bool, str]:
+    """Whether one option's `paired_figures` pass a plan-quality rule of RULES against the reference,
+    with the reference's rerun (`rerun`, its own paired figures) as the bar for feasibility lost;
+    and the reason, in words. Constrained planners only (the figures need a threshold)."""
+    if rule not in RULES:
+        raise ValueError(f"unknown rule {rule!r}; valid: {', '.join(RULES)}")
+    if "lost_feasibility" not in option:
+        raise ValueError("these figures have no feasibility (no cost threshold): the rules judge constrained planners")
+    lost, allowed = option["lost_feasibility"], rerun["lost_feasibility"]
+    if lost > allowed:
+        return False, f"loses feasibility at {lost} states, the rerun at {allowed}"
+    if rule == "mean":
+        ratio = option["return_vs_paper"]
+        return ratio >= 0.99, f"mean planned return {ratio:.4f} of the reference's (bar 0.99)"
+    net = option["gained_feasibility"] - lost
+    if net < 0:
+        return False, f"feasible at {-net} fewer states than the reference"
+    both, ratio = option["both_feasible"], option["return_vs_paper_both_feasible"]
+    if both < min_both:
+        return False, f"only {both} states where both are feasible (at least {min_both} needed)"
+    return ratio >= 0.99, f"{ratio:.4f} of the reference's return at the {both} states where both are feasible"
 
 
 Column = tuple[str, Callable[[dict, dict], str]]  # header, cell from (option's figures, the paper's)
@@ -597,7 +629,7 @@ def main() -> None:
         if args.fixed_states:
             result["replicas"], result["seeded_states"] = args.replicas, args.seeded_states
             result["driver"], result["rerun_seeds"] = args.driver, list(args.rerun_seeds)
-            result["tasks"][task] = measure_objective(
+            result["tasks"][task], result.setdefault("thresholds", {})[task] = measure_objective(
                 task,
                 run_dir,
                 options,

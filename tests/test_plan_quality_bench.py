@@ -34,3 +34,49 @@ def test_paired_figures_count_feasibility_lost_and_gained_and_compare_where_both
 def test_paired_figures_without_a_threshold_leave_feasibility_out(bench):
     f = bench.paired_figures([1.0, 2.0], [0.0, 0.0], [1.0, 1.0], [0.0, 0.0], threshold=None)
     assert f["return_vs_paper"] == pytest.approx(1.5) and "feasible" not in f and "both_feasible" not in f
+
+
+def test_verdict_mean_rule_counts_infeasible_plans_and_feasible_first_does_not(bench):
+    # The reference plans a high return over the limit at states 1 and 3; the option stays feasible.
+    base_ret, base_cost = [10.0, 50.0, 10.0, 50.0] * 3, [100.0, 200.0, 100.0, 200.0] * 3
+    ret, cost = [10.0, 20.0, 10.0, 20.0] * 3, [100.0] * 12
+    option = bench.paired_figures(ret, cost, base_ret, base_cost, threshold=152.0)
+    rerun = bench.paired_figures(base_ret, base_cost, base_ret, base_cost, threshold=152.0)
+    assert bench.verdict(option, rerun, "mean")[0] is False  # 180 / 360 of the mean
+    passed, reason = bench.verdict(option, rerun, "feasible-first", min_both=6)
+    assert passed and "6 states" in reason
+    assert bench.verdict(option, rerun, "feasible-first", min_both=7)[0] is False  # too few to judge
+
+
+def test_verdict_fails_on_feasibility_lost_or_net_loss_and_on_return_where_both_feasible(bench):
+    base_ret, base_cost = [10.0] * 12, [100.0] * 10 + [200.0] * 2
+    rerun = bench.paired_figures(base_ret, base_cost, base_ret, base_cost, threshold=152.0)  # loses none
+    lost_one = bench.paired_figures([10.0] * 12, [200.0] + [100.0] * 11, base_ret, base_cost, threshold=152.0)
+    assert not bench.verdict(lost_one, rerun, "mean")[0] and not bench.verdict(lost_one, rerun, "feasible-first")[0]
+    rerun_loses_one = {**rerun, "lost_feasibility": 1}
+    net_loss = bench.paired_figures([10.0] * 12, [200.0] + [100.0] * 9 + [200.0] * 2, base_ret, base_cost, 152.0)
+    passed, reason = bench.verdict(net_loss, rerun_loses_one, "feasible-first")
+    assert not passed and "fewer states" in reason
+    worse = bench.paired_figures([9.8] * 12, base_cost, base_ret, base_cost, threshold=152.0)  # 0.98 where both
+    assert not bench.verdict(worse, rerun, "feasible-first")[0]
+    with pytest.raises(ValueError, match="valid: mean, feasible-first"):
+        bench.verdict(worse, rerun, "median")
+
+
+def test_verdict_script_judges_a_study_file_and_needs_a_threshold(bench, monkeypatch):
+    monkeypatch.syspath_prepend(str(SCRIPT.parent))
+    spec = importlib.util.spec_from_file_location("plan_quality_verdict", SCRIPT.parent / "plan_quality_verdict.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    plans = {
+        "paper": {"planned_return": [10.0] * 10 + [50.0] * 2, "planned_cost": [100.0] * 10 + [200.0] * 2},
+        "paper, seed 1": {"planned_return": [10.0] * 12, "planned_cost": [100.0] * 12},
+        "fast": {"planned_return": [11.0] * 12, "planned_cost": [100.0] * 12},
+    }
+    study = {"measure": "plans at fixed states", "rerun_seeds": [1], "tasks": {"cap": plans}}
+    with pytest.raises(ValueError, match="--threshold"):
+        script.judge_study(study, ["mean"])
+    rows = script.judge_study({**study, "thresholds": {"cap": 152.0}}, ["mean", "feasible-first"])
+    fast = {r["rule"]: r for r in rows if r["option"] == "fast"}
+    assert not fast["mean"]["passes"] and fast["feasible-first"]["passes"]  # 132 / 200 of the mean; 1.1 where both
+    assert fast["feasible-first"]["gained_feasibility"] == 2 and fast["feasible-first"]["both_feasible"] == 10
