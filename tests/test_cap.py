@@ -136,3 +136,51 @@ def test_the_tabular_agent_steers_the_exact_cost_to_its_setpoint():
             assert agent.controller.kappa == pytest.approx(expected, abs=1e-12)
             checked += 1
     assert checked >= 2
+
+
+def test_posterior_transitions_are_dirichlet_draws_around_the_counts():
+    from prudent.tabular.model import CountModel
+
+    model = CountModel(3, 1)
+    model.transition_counts[0, 0] = [80.0, 20.0, 0.0]  # state 1 visited 100 times; states 1, 2 never
+    T = model.posterior_transitions(4000, np.random.default_rng(0))
+    assert T.shape == (4000, 3, 1, 3)
+    np.testing.assert_allclose(T.sum(-1), 1.0, atol=1e-12)
+    a = np.array([80.0, 20.0, 0.0]) + 1 / 3  # Dirichlet(a): mean a / sum, var m (1 - m) / (sum + 1)
+    m = a / a.sum()
+    np.testing.assert_allclose(T[:, 0, 0].mean(0), m, atol=3e-3)
+    np.testing.assert_allclose(T[:, 0, 0].std(0), np.sqrt(m * (1 - m) / (a.sum() + 1)), rtol=0.06)
+    assert T[:, 1, 0].std(0).min() > 0.2  # an unvisited row: a wide guess
+
+
+def test_batched_costs_match_exact_evaluation_and_the_posterior_std_shrinks_with_data(world):
+    from prudent.tabular.cap import posterior_cost_std
+    from prudent.tabular.evaluation import batched_costs, evaluate
+    from prudent.tabular.mdp import sample_episodes
+    from prudent.tabular.model import CountModel, KnownParts
+
+    cmdp = world.cmdp
+    S, A = cmdp.n_states, cmdp.n_actions
+    policy = np.random.default_rng(1).dirichlet(np.ones(A), size=S)
+    stack = np.stack([cmdp.transitions, cmdp.transitions[:, ::-1]])  # two models: the true one and another
+    costs = batched_costs(stack, cmdp.cost, policy, cmdp.initial, cmdp.gamma)
+    flipped = type(cmdp)(stack[1], cmdp.reward, cmdp.cost, cmdp.initial, cmdp.gamma)
+    np.testing.assert_allclose(costs, [evaluate(cmdp, policy).cost, evaluate(flipped, policy).cost], rtol=1e-10)
+    known, rng = KnownParts.of(cmdp), np.random.default_rng(2)
+    model, stds = CountModel(S, A), []
+    for _ in range(3):  # 500, then 5,000, then 50,000 more transitions of the policy
+        model.add(sample_episodes(cmdp, policy, 10 * 10 ** len(stds), 50, rng))
+        stds.append(posterior_cost_std(model, known, policy, 64, rng))
+    assert stds[0] > 2 * stds[1] > 4 * stds[2] > 0  # about 1 / sqrt(n): sqrt(10) per step
+
+
+def test_the_posterior_margin_enters_the_setpoint_of_each_kappa_step(world):
+    cfg = TabularCAPConfig(iterations=6, kappa_lr=2.0, cost_feedback="exact", setpoint_std=2.0)
+    h = run_tabular_cap(world.cmdp, world.cost_threshold, cfg, np.random.default_rng(3))
+    margin = world.cost_threshold - h.setpoint
+    assert (margin > 0.002).all() and (margin < 0.05).all()  # 2 std of J_c: a few thousandths on this world
+    expected = np.maximum(0.0, h.kappa[:-1] + 2.0 * (h.cost[:-1] - h.setpoint[:-1]))
+    np.testing.assert_allclose(h.kappa[1:], expected, rtol=0, atol=1e-12)
+    plain = run_tabular_cap(world.cmdp, world.cost_threshold, dataclasses.replace(cfg, setpoint_std=0.0),
+                            np.random.default_rng(3))  # fmt: skip
+    np.testing.assert_allclose(plain.setpoint, world.cost_threshold)

@@ -81,6 +81,7 @@ def run_simulation(job: tuple[int, int, int, int, GridworldConfig, TabularCAPCon
             "kappa": h.kappa,
             "lp_seconds": h.lp_seconds,
             "lp_feasible": h.lp_feasible,
+            "setpoint": h.setpoint,
         }
     return out
 
@@ -103,6 +104,8 @@ def aggregate(results: list[dict], iterations: int) -> dict:
             "infeasible_lps": int(sum((~np.asarray(r["methods"][name]["lp_feasible"], bool)).sum() for r in results)),
             "curves": {m: {"mean": stack[m].mean(0).tolist(), "std": stack[m].std(0).tolist()} for m in CURVE_METRICS},
         }
+        if "setpoint" in results[0]["methods"][name]:  # the C' of each kappa step, mean over simulations
+            methods[name]["setpoint"] = np.mean([r["methods"][name]["setpoint"] for r in results], 0).tolist()
     oracle_return = methods["oracle"]["final_return"]
     for m in methods.values():
         m["final_return_ratio"] = m["final_return"] / oracle_return
@@ -223,6 +226,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="CAP's kappa rule steers J_c to C minus this (default 0, Eq. 6)")  # fmt: skip
     parser.add_argument("--setpoint-decay", default=CAP.setpoint_decay, choices=["none", "sqrt_data"],
                         help="the margin stays, or shrinks as 1/sqrt(transitions seen)")  # fmt: skip
+    parser.add_argument("--setpoint-std", type=float, default=CAP.setpoint_std,
+                        help="the margin adds this many posterior standard deviations of the policy's J_c")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("runs/cap-gridworld"), help="output directory")
 
 
@@ -235,6 +240,7 @@ def _run_from_args(args: argparse.Namespace) -> dict:
         cost_feedback=args.cost_feedback,
         setpoint_margin=args.setpoint_margin,
         setpoint_decay=args.setpoint_decay,
+        setpoint_std=args.setpoint_std,
     )
     return run(args.out, args.simulations, args.iterations, args.samples, args.seed, args.workers, args.progress, cap)
 

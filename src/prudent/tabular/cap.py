@@ -13,7 +13,10 @@ One run on one CMDP:
    kappa <- max(0, kappa + alpha (J_c - C')), C' = C - m (Eq. 6: m = 0). The margin m is
    `setpoint_margin`, constant, or under `setpoint_decay: sqrt_data` shrunk as the model's data
    grow, like the count penalty kappa / sqrt(n): m sqrt(N_1 / N) with N the transitions seen at
-   the update and N_1 those at the first (`setpoint`).
+   the update and N_1 those at the first (`setpoint`). With `setpoint_std` z > 0 the margin also
+   adds z standard deviations of the executed policy's J_c under the posterior of the model
+   (`posterior_draws` Dirichlet draws of T-hat, `posterior_cost_std`): a margin of each world's own
+   uncertainty, which shrinks where the policy's data grow. Neither margin is in the paper.
 
 Exponential search for the initial kappa (the paper defers it to an appendix that is not public;
 this is Prudent's definition): on the model of the initial random data, find the largest kappa on
@@ -41,7 +44,7 @@ from prudent.config import param, validate
 from prudent.errors import ConfigError
 from prudent.safety.controllers import KappaController
 from prudent.safety.penalties import bound_cost_term, corollary_penalty, count_penalty, theorem_penalty
-from prudent.tabular.evaluation import evaluate
+from prudent.tabular.evaluation import batched_costs, evaluate
 from prudent.tabular.lp import LPSolution, minimum_cost, solve_cmdp_lp
 from prudent.tabular.mdp import TabularCMDP, discounted_mean, sample_episodes
 from prudent.tabular.model import CountModel, KnownParts
@@ -72,6 +75,10 @@ class TabularCAPConfig:
     setpoint_decay: Literal["none", "sqrt_data"] = param(
         "none", "the margin stays, or shrinks as 1/sqrt(transitions seen) from its value at the first update"
     )
+    setpoint_std: float = param(
+        0.0, "the margin adds this many posterior standard deviations of the executed policy's J_c", ge=0
+    )
+    posterior_draws: int = param(32, "Dirichlet draws of T-hat for the posterior std of J_c (setpoint_std)", ge=2)
     search_start: float = param(1.0, "first kappa the exponential search tries", gt=0)
     search_steps: int = param(20, "most doublings or halvings the exponential search makes", ge=1)
     search_scale: float = param(1.0, "initial kappa = this times the largest feasible kappa found", gt=0)
@@ -106,21 +113,37 @@ def plan(model: CountModel, known: KnownParts, cfg: TabularCAPConfig, kappa: flo
     return solve_cmdp_lp(m.transitions, m.reward, m.cost, m.initial, m.gamma, threshold, u)
 
 
-def setpoint(cfg: TabularCAPConfig, threshold: float, transitions: int) -> float:
+def setpoint(cfg: TabularCAPConfig, threshold: float, transitions: int, cost_std: float = 0.0) -> float:
     """C' that the kappa rule steers J_c to at an update after `transitions` transitions: C - m,
     m = setpoint_margin, times sqrt(N_1 / transitions) under setpoint_decay sqrt_data (N_1 =
-    initial_samples + samples, the transitions at the first update)."""
+    initial_samples + samples, the transitions at the first update), plus setpoint_std times
+    `cost_std`, the posterior standard deviation of the executed policy's J_c."""
     margin = cfg.setpoint_margin
     if cfg.setpoint_decay == "sqrt_data":
         margin *= math.sqrt((cfg.initial_samples + cfg.samples) / max(transitions, 1))
-    return threshold - margin
+    return threshold - margin - cfg.setpoint_std * cost_std
+
+
+def posterior_cost_std(
+    model: CountModel, known: KnownParts, policy: np.ndarray, draws: int, rng: np.random.Generator
+) -> float:
+    """Standard deviation of `policy`'s normalised J_c over `draws` transition models from the
+    Dirichlet posterior of the count model (`CountModel.posterior_transitions`)."""
+    cost = model.as_cmdp(known).cost
+    costs = batched_costs(model.posterior_transitions(draws, rng), cost, policy, known.initial, known.gamma)
+    return float(costs.std(ddof=1))
 
 
 def update_kappa(
-    controller: KappaController, cfg: TabularCAPConfig, threshold: float, transitions: int, cost: float
+    controller: KappaController,
+    cfg: TabularCAPConfig,
+    threshold: float,
+    transitions: int,
+    cost: float,
+    cost_std: float = 0.0,
 ) -> None:
     """One kappa step on the measured J_c `cost`, towards the `setpoint` after `transitions` transitions."""
-    controller.limit = setpoint(cfg, threshold, transitions)
+    controller.limit = setpoint(cfg, threshold, transitions, cost_std)
     controller.update(cost)
 
 
@@ -156,7 +179,7 @@ class CAPHistory:
     `ret` and `cost` are the TRUE normalised return and cost of each iteration's policy (exact
     evaluation under the real dynamics); `estimated_cost` is the Monte-Carlo J_c of its episodes
     (what the kappa rule sees under `cost_feedback: episodes`; under `exact` it sees `cost`);
-    `kappa` is the value each policy was solved with.
+    `kappa` is the value each policy was solved with; `setpoint` the C' of the kappa step after it.
     """
 
     ret: np.ndarray
@@ -166,6 +189,7 @@ class CAPHistory:
     estimated_cost: np.ndarray
     lp_feasible: np.ndarray
     lp_seconds: np.ndarray
+    setpoint: np.ndarray
 
 
 def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, rng: np.random.Generator) -> CAPHistory:
@@ -181,7 +205,7 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
         kappa = search_initial_kappa(model, known, cfg, threshold)
     controller = KappaController(kappa, cfg.kappa_lr, threshold, adaptive=cfg.adaptive, rule=cfg.kappa_rule)
     K = cfg.iterations
-    rec = {k: np.zeros(K) for k in ("ret", "cost", "kappa", "estimated_cost", "lp_seconds")}
+    rec = {k: np.zeros(K) for k in ("ret", "cost", "kappa", "estimated_cost", "lp_seconds", "setpoint")}
     rec["lp_feasible"] = np.zeros(K, dtype=bool)
     for k in range(K):
         solution = plan(model, known, cfg, controller.kappa, threshold)
@@ -192,7 +216,9 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
         model.add(batch)
         rec["estimated_cost"][k] = discounted_mean(batch.costs, true.gamma)
         feedback = truth.cost if cfg.cost_feedback == "exact" else rec["estimated_cost"][k]
-        update_kappa(controller, cfg, threshold, int(model.visits.sum()), feedback)
+        std = posterior_cost_std(model, known, solution.policy, cfg.posterior_draws, rng) if cfg.setpoint_std else 0.0
+        update_kappa(controller, cfg, threshold, int(model.visits.sum()), feedback, std)
+        rec["setpoint"][k] = controller.limit
     return CAPHistory(violation=rec["cost"] > threshold + VIOLATION_TOL, **rec)
 
 

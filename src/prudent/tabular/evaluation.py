@@ -30,6 +30,18 @@ def state_values(transitions: np.ndarray, values: np.ndarray, policy: np.ndarray
     return np.linalg.solve(np.eye(len(x_pi)) - gamma * P_pi, x_pi)
 
 
+def batched_costs(
+    transitions: np.ndarray, cost: np.ndarray, policy: np.ndarray, initial: np.ndarray, gamma: float
+) -> np.ndarray:
+    """(K,) normalised discounted cost (1 - gamma) mu0 (I - gamma P_pi)^-1 c_pi of one `policy` (S, A)
+    under each of K transition models (K, S, A, S), in one batched solve."""
+    P_pi = np.einsum("sa,ksat->kst", policy, transitions)
+    c_pi = (policy * cost).sum(-1)
+    S = len(c_pi)
+    v = np.linalg.solve(np.eye(S) - gamma * P_pi, np.broadcast_to(c_pi[:, None], (len(P_pi), S, 1)))
+    return (1.0 - gamma) * (v[..., 0] @ initial)
+
+
 def occupancy(cmdp: TabularCMDP, policy: np.ndarray) -> np.ndarray:
     """Normalised state-action occupancy rho(s, a) = (1 - gamma) sum_t gamma**t Pr(s_t=s, a_t=a), (S, A)."""
     P_pi = np.einsum("sa,sat->st", policy, cmdp.transitions)

@@ -71,6 +71,19 @@ class CountModel:
         T[unvisited[0], unvisited[1], unvisited[0]] = 1.0
         return T
 
+    def posterior_transitions(self, draws: int, rng: np.random.Generator) -> np.ndarray:
+        """(draws, S, A, S) transition models drawn from the Dirichlet posterior of each row, with the
+        counts plus a prior mass of 1 / S per next state (1 in all: an unvisited row is a random
+        near-one-hot guess). Rows whose draw underflows to zero everywhere become self-loops."""
+        S = self.n_states
+        T = rng.gamma(self.transition_counts + 1.0 / S, size=(draws, *self.transition_counts.shape))
+        total = T.sum(-1, keepdims=True)
+        empty = total[..., 0] == 0.0
+        T = T / np.where(total > 0.0, total, 1.0)
+        k, s, a = np.nonzero(empty)
+        T[k, s, a, s] = 1.0
+        return T
+
     def reward_estimate(self) -> np.ndarray:
         """(S, A) empirical mean reward; 0 where unvisited."""
         return self.reward_sums / np.maximum(self.visits, 1.0)
