@@ -11,7 +11,9 @@
 # return +1.7%, 15x less time a decision than the paper's planner in float32 (0.09 of its model
 # FLOPs; in bfloat16 on AVX-512 BF16, float32 where `auto` keeps it). On a second model (training
 # seed 1) it fails that rule's return test: 0.71 of the paper planner's planned return, whose
-# plans there are over the limit at 38 of 60 states (the choice is feasible at 56).
+# plans there are over the limit at 38 of 60 states (the choice is feasible at 56). On a third
+# (training seed 2), judged feasibility first (round 7's rule, fixed before its run), the float32
+# path passes (+1.4% where both plans are feasible, 7.7x less time) and bfloat16 fails (-3.0%).
 agent:
   planner:
     samples: 250
