@@ -184,3 +184,28 @@ def test_the_posterior_margin_enters_the_setpoint_of_each_kappa_step(world):
     plain = run_tabular_cap(world.cmdp, world.cost_threshold, dataclasses.replace(cfg, setpoint_std=0.0),
                             np.random.default_rng(3))  # fmt: skip
     np.testing.assert_allclose(plain.setpoint, world.cost_threshold)
+
+
+def test_the_tabular_agent_lowers_its_setpoint_by_the_posterior_std():
+    """`agent.setpoint_std` in `prudent train tabular-cap`: each kappa step steers to C - z std(J_c)."""
+    from prudent import envs
+    from prudent.agents.base import EpisodeStats
+    from prudent.agents.tabular_cap import TabularCAPAgent
+
+    env = envs.make("Gridworld8x8-v0")
+    agent = TabularCAPAgent(env, TabularCAPConfig(cost_feedback="exact", setpoint_std=2.0), seed=0)
+    steps, limits = 0, []
+    for episode in range(30):
+        obs, _ = env.reset(seed=episode)
+        done, length = False, 0
+        while not done:
+            action = agent.act(obs)
+            nxt, r, terminated, truncated, info = env.step(action)
+            agent.observe(obs, action, r, info["cost"], nxt, terminated)
+            obs, done, length, steps = nxt, terminated or truncated, length + 1, steps + 1
+        solves = agent.solves
+        agent.update(EpisodeStats(0.0, 0.0, length, steps))
+        if agent.solves > solves > 0:
+            limits.append(agent.controller.limit)
+    margins = agent.threshold - np.array(limits)
+    assert len(margins) >= 2 and (margins > 0.001).all() and (margins < 0.1 * agent.threshold).all()
