@@ -107,20 +107,13 @@ def test_config_validation():
         TabularCAPConfig(kappa=-1.0)
 
 
-def test_the_tabular_agent_steers_the_exact_cost_to_its_setpoint():
-    """`prudent train tabular-cap` under cost_feedback exact and a decaying margin: each kappa step is
-    max(0, kappa + alpha (J_c(previous policy) - C + m sqrt(N_1 / N))) with the exact J_c."""
-    from prudent import envs
+def kappa_steps(agent, env, episodes: int):
+    """Play `episodes` episodes with a tabular CAP agent; after each update that made a kappa step
+    and a solve, yield the policy and kappa before it and the steps so far."""
     from prudent.agents.base import EpisodeStats
-    from prudent.agents.tabular_cap import TabularCAPAgent
-    from prudent.tabular.evaluation import evaluate
 
-    env = envs.make("Gridworld8x8-v0")
-    cfg = TabularCAPConfig(kappa_lr=2.0, cost_feedback="exact", setpoint_margin=0.02, setpoint_decay="sqrt_data")
-    agent = TabularCAPAgent(env, cfg, seed=0)
-    C, true = agent.threshold, env.unwrapped.instance.cmdp
-    steps, checked = 0, 0
-    for episode in range(40):
+    steps = 0
+    for episode in range(episodes):
         obs, _ = env.reset(seed=episode)
         done, length = False, 0
         while not done:
@@ -131,10 +124,26 @@ def test_the_tabular_agent_steers_the_exact_cost_to_its_setpoint():
         policy, kappa, solves = agent.policy.copy(), agent.controller.kappa, agent.solves
         agent.update(EpisodeStats(0.0, 0.0, length, steps))
         if agent.solves > solves > 0:  # a kappa step, then a solve
-            margin = 0.02 * np.sqrt((cfg.initial_samples + cfg.samples) / steps)
-            expected = max(0.0, kappa + 2.0 * (evaluate(true, policy).cost - (C - margin)))
-            assert agent.controller.kappa == pytest.approx(expected, abs=1e-12)
-            checked += 1
+            yield policy, kappa, steps
+
+
+def test_the_tabular_agent_steers_the_exact_cost_to_its_setpoint():
+    """`prudent train tabular-cap` under cost_feedback exact and a decaying margin: each kappa step is
+    max(0, kappa + alpha (J_c(previous policy) - C + m sqrt(N_1 / N))) with the exact J_c."""
+    from prudent import envs
+    from prudent.agents.tabular_cap import TabularCAPAgent
+    from prudent.tabular.evaluation import evaluate
+
+    env = envs.make("Gridworld8x8-v0")
+    cfg = TabularCAPConfig(kappa_lr=2.0, cost_feedback="exact", setpoint_margin=0.02, setpoint_decay="sqrt_data")
+    agent = TabularCAPAgent(env, cfg, seed=0)
+    C, true = agent.threshold, env.unwrapped.instance.cmdp
+    checked = 0
+    for policy, kappa, steps in kappa_steps(agent, env, 40):
+        margin = 0.02 * np.sqrt((cfg.initial_samples + cfg.samples) / steps)
+        expected = max(0.0, kappa + 2.0 * (evaluate(true, policy).cost - (C - margin)))
+        assert agent.controller.kappa == pytest.approx(expected, abs=1e-12)
+        checked += 1
     assert checked >= 2
 
 
@@ -189,23 +198,10 @@ def test_the_posterior_margin_enters_the_setpoint_of_each_kappa_step(world):
 def test_the_tabular_agent_lowers_its_setpoint_by_the_posterior_std():
     """`agent.setpoint_std` in `prudent train tabular-cap`: each kappa step steers to C - z std(J_c)."""
     from prudent import envs
-    from prudent.agents.base import EpisodeStats
     from prudent.agents.tabular_cap import TabularCAPAgent
 
     env = envs.make("Gridworld8x8-v0")
     agent = TabularCAPAgent(env, TabularCAPConfig(cost_feedback="exact", setpoint_std=2.0), seed=0)
-    steps, limits = 0, []
-    for episode in range(30):
-        obs, _ = env.reset(seed=episode)
-        done, length = False, 0
-        while not done:
-            action = agent.act(obs)
-            nxt, r, terminated, truncated, info = env.step(action)
-            agent.observe(obs, action, r, info["cost"], nxt, terminated)
-            obs, done, length, steps = nxt, terminated or truncated, length + 1, steps + 1
-        solves = agent.solves
-        agent.update(EpisodeStats(0.0, 0.0, length, steps))
-        if agent.solves > solves > 0:
-            limits.append(agent.controller.limit)
+    limits = [agent.controller.limit for _ in kappa_steps(agent, env, 30)]
     margins = agent.threshold - np.array(limits)
     assert len(margins) >= 2 and (margins > 0.001).all() and (margins < 0.1 * agent.threshold).all()
