@@ -124,6 +124,14 @@ def test_cap_kappa_updates_once_per_episode_from_the_real_cost():
     assert agent.update(EpisodeStats(0.0, 0.0, 10, 10))["safety/kappa"] == 0.0
 
 
+def test_cap_kappa_steers_to_a_setpoint_under_the_limit_while_the_planner_keeps_the_limit():
+    _, agent, _ = agent_with_random_data("cap", 30, overrides=["agent.kappa_setpoint_margin=1.5"])
+    kappas = [agent.update(EpisodeStats(0.0, c, 10, 10))["safety/kappa"] for c in (9.0, 1.0, 1.0, 0.0)]
+    # kappa += 0.1 * (cost - (2 - 1.5)): a cost of 1, under the limit 2, still raises kappa
+    np.testing.assert_allclose(kappas, [1.0, 1.05, 1.1, 1.05])
+    assert agent.threshold == agent.cost_limit == 2.0
+
+
 def test_plan_metrics_count_the_planners_work_and_then_forget_it():
     _, agent, obs = agent_with_random_data("ccem", 40)
     agent.episodes = agent.cfg.random_episodes  # past the random episodes: the agent plans

@@ -128,6 +128,9 @@ class MPCConfig:
     kappa_rule: Literal["pi", "adam"] = param(
         "pi", "how kappa adapts: pi, Eq. 6's raw step; adam, the authors' normalised step (prudent.safety.controllers)"
     )
+    kappa_setpoint_margin: float = param(
+        0.0, "kappa's rule steers the episode cost to cost_limit minus this (0: Eq. 6); the planner keeps it", ge=0
+    )
     threads: int = param(1, "torch intra-op threads (0: torch's own default); docs/results/threads.md", ge=0)
     device: str = param("cpu", "where the models fit and the planner runs: cpu, cuda (cuda:N), or auto")
 
@@ -179,7 +182,11 @@ class MPCAgent:
             cost_fn = self.lightgbm
         self.fns = RolloutFunctions(base.reward_fn if cfg.reward_model == "known" else None, cost_fn)
         self.kappa = KappaController(
-            cfg.kappa, cfg.kappa_lr, self.cost_limit, adaptive=cfg.adaptive_kappa, rule=cfg.kappa_rule
+            cfg.kappa,
+            cfg.kappa_lr,
+            self.cost_limit - cfg.kappa_setpoint_margin,
+            adaptive=cfg.adaptive_kappa,
+            rule=cfg.kappa_rule,
         )
         self.dtype = resolve_dtype(p.dtype, self.device)
         self.rng = np.random.default_rng(seed)
