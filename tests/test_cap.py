@@ -198,10 +198,12 @@ def test_the_posterior_margin_enters_the_setpoint_of_each_kappa_step(world):
 def test_the_tabular_agent_lowers_its_setpoint_by_the_posterior_std():
     """`agent.setpoint_std` in `prudent train tabular-cap`: each kappa step steers to C - z std(J_c)."""
     from prudent import envs
+    from prudent.agents.base import EpisodeStats
     from prudent.agents.tabular_cap import TabularCAPAgent
 
     env = envs.make("Gridworld8x8-v0")
     agent = TabularCAPAgent(env, TabularCAPConfig(cost_feedback="exact", setpoint_std=2.0), seed=0)
     limits = [agent.controller.limit for _ in kappa_steps(agent, env, 30)]
+    assert agent.update(EpisodeStats(0.0, 0.0, 1, 1))["safety/kappa_setpoint"] == limits[-1]  # logged per episode
     margins = agent.threshold - np.array(limits)
     assert len(margins) >= 2 and (margins > 0.001).all() and (margins < 0.1 * agent.threshold).all()

@@ -100,6 +100,7 @@ class TabularCAPAgent:
             self._iteration_costs = []
         return {
             "safety/kappa": self.controller.kappa,
+            "safety/kappa_setpoint": self.controller.limit,  # the C' of the last kappa step (C before any)
             "plan/lp_solves": self.solves,
             "plan/lp_feasible": self.lp_feasible,
         }
