@@ -345,6 +345,14 @@ def plan_score(judge, obs: torch.Tensor, plan: torch.Tensor, replicas: int, seed
     return float(returns.mean()), float(costs.mean())
 
 
+RERUN = "paper, seed "  # the row of the reference rerun from planner seed k: "paper, seed k"
+
+
+def first_rerun(study: dict) -> str:
+    """The row name of a fixed-state study's first reference rerun: the bar for feasibility lost."""
+    return f"{RERUN}{study.get('rerun_seeds', [1])[0]}"
+
+
 def measure_objective(
     task: str,
     run_dir: Path,
@@ -375,7 +383,7 @@ def measure_objective(
     paths, driving_plans = reference_states(driving, env, seeds, max_steps, eval_seed)
     driving_metrics = driving.plan_metrics()
     threshold = judge.threshold if judge.cfg.planner.rule == "constrained" else None
-    reruns = [(f"paper, seed {k}", "paper", k) for k in rerun_seeds]
+    reruns = [(f"{RERUN}{k}", "paper", k) for k in rerun_seeds]
     runs = [("paper", "paper", 0), *reruns] + [(o, o, 0) for o in options if o != "paper"]
     scores: dict[str, dict] = {}
     for name, option, planner_seed in runs:

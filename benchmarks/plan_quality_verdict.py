@@ -16,9 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
-from bench_plan_quality import RULES, paired_figures, verdict
-
-RERUN = "paper, seed "  # the reference rerun from planner seed k: "paper, seed k"
+from bench_plan_quality import RULES, first_rerun, paired_figures, verdict
 
 
 def judge_study(study: dict, rules: list[str], threshold: float | None = None) -> list[dict]:
@@ -32,7 +30,7 @@ def judge_study(study: dict, rules: list[str], threshold: float | None = None) -
         if limit is None:
             raise ValueError(f"{task}: the file stores no cost threshold; pass --threshold")
         base = options["paper"]
-        rerun_name = f"{RERUN}{study.get('rerun_seeds', [1])[0]}"
+        rerun_name = first_rerun(study)
         if rerun_name not in options:
             raise ValueError(f"{task}: no reference rerun {rerun_name!r} in the file")
 

@@ -21,7 +21,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-RERUN = "paper, seed "  # the reference rerun from planner seed k: "paper, seed k"
+from bench_plan_quality import RERUN, first_rerun
 
 
 def study_points(path: Path) -> tuple[str, list[dict]]:
@@ -35,8 +35,7 @@ def study_points(path: Path) -> tuple[str, list[dict]]:
         raise SystemExit(f"{path}: not a one-task study of bench_plan_quality.py --fixed-states ({err!r})") from err
     if "return_vs_paper" not in base:
         raise SystemExit(f"{path}: an episode study; this plots --fixed-states studies only")
-    rerun = f"{RERUN}{study.get('rerun_seeds', [1])[0]}"  # the bar: the first rerun's lost states
-    allowed = options[rerun].get("lost_feasibility")
+    allowed = options[first_rerun(study)].get("lost_feasibility")  # the bar: the first rerun's lost states
     points = []
     for name, m in options.items():
         if name == "paper":

@@ -20,7 +20,7 @@ import numpy as np
 from prudent.agents.base import EpisodeStats
 from prudent.errors import ConfigError
 from prudent.safety.controllers import KappaController
-from prudent.tabular.cap import TabularCAPConfig, plan, posterior_cost_std, search_initial_kappa, update_kappa
+from prudent.tabular.cap import TabularCAPConfig, plan, search_initial_kappa, update_kappa
 from prudent.tabular.evaluation import evaluate
 from prudent.tabular.mdp import Batch, discounted_mean
 from prudent.tabular.model import CountModel, KnownParts
@@ -89,10 +89,9 @@ class TabularCAPAgent:
                 else:
                     horizon = min(len(c) for c in self._iteration_costs)
                     cost = discounted_mean(np.array([c[:horizon] for c in self._iteration_costs]), self.known.gamma)
-                std = 0.0
-                if self.cfg.setpoint_std:
-                    std = posterior_cost_std(self.model, self.known, self.policy, self.cfg.posterior_draws, self.rng)
-                update_kappa(self.controller, self.cfg, self.threshold, int(self.model.visits.sum()), cost, std)
+                update_kappa(
+                    self.controller, self.cfg, self.threshold, self.model, self.known, self.policy, cost, self.rng
+                )
             solution = plan(self.model, self.known, self.cfg, self.controller.kappa, self.threshold)
             self.policy, self.lp_feasible = solution.policy, solution.feasible
             self.solves += 1

@@ -129,7 +129,7 @@ def posterior_cost_std(
 ) -> float:
     """Standard deviation of `policy`'s normalised J_c over `draws` transition models from the
     Dirichlet posterior of the count model (`CountModel.posterior_transitions`)."""
-    cost = model.as_cmdp(known).cost
+    cost = model.cost_estimate() if known.cost is None else known.cost
     costs = batched_costs(model.posterior_transitions(draws, rng), cost, policy, known.initial, known.gamma)
     return float(costs.std(ddof=1))
 
@@ -138,12 +138,17 @@ def update_kappa(
     controller: KappaController,
     cfg: TabularCAPConfig,
     threshold: float,
-    transitions: int,
+    model: CountModel,
+    known: KnownParts,
+    policy: np.ndarray,
     cost: float,
-    cost_std: float = 0.0,
+    rng: np.random.Generator,
 ) -> None:
-    """One kappa step on the measured J_c `cost`, towards the `setpoint` after `transitions` transitions."""
-    controller.limit = setpoint(cfg, threshold, transitions, cost_std)
+    """One kappa step on the measured J_c `cost` of the executed `policy`, towards the `setpoint`
+    after the transitions in `model` (and, under setpoint_std, the policy's posterior cost std,
+    drawn from `rng`)."""
+    std = posterior_cost_std(model, known, policy, cfg.posterior_draws, rng) if cfg.setpoint_std else 0.0
+    controller.limit = setpoint(cfg, threshold, int(model.visits.sum()), std)
     controller.update(cost)
 
 
@@ -216,8 +221,7 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
         model.add(batch)
         rec["estimated_cost"][k] = discounted_mean(batch.costs, true.gamma)
         feedback = truth.cost if cfg.cost_feedback == "exact" else rec["estimated_cost"][k]
-        std = posterior_cost_std(model, known, solution.policy, cfg.posterior_draws, rng) if cfg.setpoint_std else 0.0
-        update_kappa(controller, cfg, threshold, int(model.visits.sum()), feedback, std)
+        update_kappa(controller, cfg, threshold, model, known, solution.policy, feedback, rng)
         rec["setpoint"][k] = controller.limit
     return CAPHistory(violation=rec["cost"] > threshold + VIOLATION_TOL, **rec)
 
