@@ -6,6 +6,10 @@ The archive holds random-action transitions (the cost of each part does not depe
 learnt); the rollout horizon follows Eq. 13 from a calibration on that archive.
 
     python benchmarks/bench_cmbpo_epoch.py [--rows 25000] [--threads 1] [--out docs/results/raw/cmbpo-epoch.json]
+        [--rollout-dtypes float32 bfloat16] [--set agent.dynamics.hidden=[512,512] ...]
+
+With several `--rollout-dtypes` each preset is timed once per dtype (`agent.rollout_dtype`); `--set`
+adds overrides to every preset (e.g. the paper's ensemble under the `cpu` preset's policy).
 """
 
 from __future__ import annotations
@@ -68,6 +72,7 @@ def time_epoch(overrides: list[str], rows: int) -> dict:
         "model_samples": sum(r.samples for r in rollouts),
         "rollout_length": float(np.mean([float(r.lengths.float().mean()) for r in rollouts])),
         "real_samples": n_real,
+        "rollout_us_per_model_sample": 1e6 * rollout / max(1, sum(r.samples for r in rollouts)),
     }
 
 
@@ -76,6 +81,8 @@ def main() -> None:
     parser.add_argument("--rows", type=int, default=25_000, help="archive rows (the first epochs: 10,000-40,000)")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--presets", nargs="+", default=list(PRESETS))
+    parser.add_argument("--rollout-dtypes", nargs="+", default=["float32"], choices=["float32", "bfloat16", "auto"])
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="overrides added to every preset")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     import torch
@@ -84,9 +91,12 @@ def main() -> None:
     result = {"date": time.strftime("%Y-%m-%d"), "cpu": cpu_info(), "threads": args.threads, "rows": args.rows}
     result["presets"] = {}
     for name in args.presets:
-        overrides = [*PRESETS[name].get("all", []), f"agent.threads={args.threads}"]
-        result["presets"][name] = {"overrides": overrides, **time_epoch(overrides, args.rows)}
-        print(json.dumps({name: result["presets"][name]}), flush=True)
+        for dtype in args.rollout_dtypes:
+            key = name if args.rollout_dtypes == ["float32"] else f"{name}/{dtype}"
+            overrides = [*PRESETS[name].get("all", []), *args.set, f"agent.threads={args.threads}"]
+            overrides.append(f"agent.rollout_dtype={dtype}")
+            result["presets"][key] = {"overrides": overrides, **time_epoch(overrides, args.rows)}
+            print(json.dumps({key: result["presets"][key]}), flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -299,3 +299,37 @@ def test_predict_step_is_the_elites_mean_reward_and_the_known_cost_there():
     nxt = (o + mean[..., :20])[elites].mean(0)
     assert reward == pytest.approx(float(mean[elites, 0, 20].mean()), rel=1e-5)
     assert cost == float(env.unwrapped.cost_fn(o[0], None, nxt)[0])
+
+
+def test_bfloat16_model_step_matches_float32_and_draws_the_same_elites():
+    from prudent.models.branched import ensemble_step
+
+    agent = _agent()
+    dyn = agent.dynamics
+    rng = np.random.default_rng(1)
+    obs = torch.as_tensor(rng.normal(size=(300, dyn.obs_dim)), dtype=torch.float32)
+    act = torch.as_tensor(rng.uniform(-1, 1, (300, dyn.act_dim)), dtype=torch.float32)
+    with torch.no_grad():
+        steps = {
+            dtype: ensemble_step(dyn, torch.Generator().manual_seed(3), dtype)(obs, act)
+            for dtype in (torch.float32, torch.bfloat16)
+        }
+        other = ensemble_step(dyn, torch.Generator().manual_seed(4))(obs, act)[0]
+    (nxt32, r32, kl32), (nxt16, r16, kl16) = steps[torch.float32], steps[torch.bfloat16]
+    assert nxt16.dtype == r16.dtype == kl16.dtype == torch.float32
+    change32, change16 = nxt32 - obs, nxt16 - obs
+    # the same elite per row (the same generator draws), to bfloat16's ~3 significant digits
+    assert float((change16 - change32).norm() / change32.norm()) < 0.02
+    assert float((r16 - r32).abs().max()) < 0.02 * float(r32.abs().max())
+    assert float((kl16 - kl32).abs().mean() / kl32.mean()) < 0.02
+    # a wrong elite in a row would move it by a member's disagreement, not by rounding
+    assert float((other - nxt32).norm() / change32.norm()) > 0.2
+
+
+def test_cmbpo_rollout_dtype_is_resolved_and_checked():
+    from prudent.errors import ConfigError
+
+    assert _agent(["agent.rollout_dtype=bfloat16"]).rollout_dtype == torch.bfloat16
+    assert _agent().rollout_dtype == torch.float32
+    with pytest.raises(ConfigError, match="rollout_dtype"):
+        _agent(["agent.rollout_dtype=float16"])

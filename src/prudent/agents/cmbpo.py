@@ -50,6 +50,7 @@ from prudent.errors import ConfigError
 from prudent.models.branched import Rollouts, branched_rollouts, ensemble_step
 from prudent.models.cost import KnownCost
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
+from prudent.planning.precision import resolve_dtype
 from prudent.planning.rollout import RolloutFunctions, predict_step
 
 CMBPO_MODEL = DynamicsConfig(
@@ -84,6 +85,11 @@ class CMBPOConfig(CPOConfig):
     max_horizon: int = param(35, "steps per model rollout at most", ge=1)
     horizon_schedule: tuple[int, ...] = param((), "[h_start, h_end, epochs]: fixed horizons instead of Eq. 13", ge=0)
     rollout_starts: int = param(1000, "start states per batch of model rollouts", ge=1)
+    rollout_dtype: Literal["float32", "bfloat16", "auto"] = param(
+        "float32",
+        "matmul precision of the model in rollouts and calibration (the KL, state and returns stay float32); "
+        "auto: bfloat16 where it measures faster, as the planners' dtype",
+    )
     calibration_starts: int = param(5000, "start states of the calibration rollouts", ge=1)
     temperature: float = param(2.0, "beta of the Boltzmann start-state weights", ge=0)
     kl_states: int = param(256, "states per archive epoch for its policy KL", ge=1)
@@ -194,6 +200,7 @@ class CMBPOAgent:
         self.obs_norm = RunningNormalizer(O, cfg.normalize_obs)
         self.generator = torch.Generator().manual_seed(seed)
         self.dynamics = EnsembleDynamics(O, A, cfg.dynamics, seed=seed)
+        self.rollout_dtype = resolve_dtype(cfg.rollout_dtype)
         self.archive = Archive(O, A, cfg.archive_size)
         self.segment: list[tuple] = []  # this epoch's real steps: obs, raw action, reward, cost, next obs, term, done
         self.epoch = 0  # policy updates so far; epoch 0 is the exploration
@@ -330,7 +337,7 @@ class CMBPOAgent:
         """Branched rollouts of the current policy through the model from raw states (N, O): cut by
         Eq. 13 at d_H once calibrated, or at `step_limit` steps when given."""
         low, high = torch.as_tensor(self.low), torch.as_tensor(self.high)
-        model_step = ensemble_step(self.dynamics, self.generator)
+        model_step = ensemble_step(self.dynamics, self.generator, self.rollout_dtype)
         return branched_rollouts(
             lambda o, a: model_step(o, a.clamp(low, high)),
             lambda o: self.sample_actions(o)[:2],

@@ -71,14 +71,18 @@ class Rollouts:
         return float(asked.mean()) if asked.numel() else float("nan")
 
 
-def ensemble_step(dynamics: EnsembleDynamics, generator: torch.Generator) -> StepFn:
+def ensemble_step(dynamics: EnsembleDynamics, generator: torch.Generator, dtype: torch.dtype = torch.float32) -> StepFn:
     """The model's step: (obs (N, O), act (N, A)) -> next obs (N, O) from a random elite's mean,
-    that elite's reward (N,), and the uncertainty D^E_KL (N,) over all members (Eq. 11)."""
+    that elite's reward (N,), and the uncertainty D^E_KL (N,) over all members (Eq. 11).
+
+    `dtype` is the matmul precision of the members' hidden layers (bfloat16: a cast copy of the
+    weights, taken once per fit); the heads' outputs, the state and the KL stay float32."""
     O = dynamics.obs_dim
+    weights = None if dtype == torch.float32 else dynamics.planning_weights(dtype, elites_only=False)
 
     def step(obs: torch.Tensor, act: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         E, N = dynamics.cfg.members, len(obs)
-        mean_n, logvar_n = dynamics.forward_normalized(obs.expand(E, N, -1), act.expand(E, N, -1))
+        mean_n, logvar_n = dynamics.forward_normalized(obs.expand(E, N, -1), act.expand(E, N, -1), weights)
         kl = mean_pairwise_kl(mean_n[..., :O], logvar_n[..., :O].exp())  # scale-free: normalised units
         pick = dynamics.elite_idx[torch.randint(len(dynamics.elite_idx), (N,), generator=generator)]
         mean = dynamics.target_norm.denormalize(mean_n[pick, torch.arange(N)])  # (N, D)
