@@ -6,7 +6,7 @@ The archive holds random-action transitions (the cost of each part does not depe
 learnt); the rollout horizon follows Eq. 13 from a calibration on that archive.
 
     python benchmarks/bench_cmbpo_epoch.py [--rows 25000] [--threads 1] [--out docs/results/raw/cmbpo-epoch.json]
-        [--rollout-dtypes float32 bfloat16] [--set agent.dynamics.hidden=[512,512] ...]
+        [--rollout-dtypes float32 bfloat16] [--set agent.dynamics.hidden=[512,512] --set ...]
 
 With several `--rollout-dtypes` each preset is timed once per dtype (`agent.rollout_dtype`); `--set`
 adds overrides to every preset (e.g. the paper's ensemble under the `cpu` preset's policy).
@@ -82,7 +82,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--presets", nargs="+", default=list(PRESETS))
     parser.add_argument("--rollout-dtypes", nargs="+", default=["float32"], choices=["float32", "bfloat16", "auto"])
-    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="overrides added to every preset")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every preset")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     import torch

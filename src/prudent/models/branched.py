@@ -75,8 +75,8 @@ def ensemble_step(dynamics: EnsembleDynamics, generator: torch.Generator, dtype:
     """The model's step: (obs (N, O), act (N, A)) -> next obs (N, O) from a random elite's mean,
     that elite's reward (N,), and the uncertainty D^E_KL (N,) over all members (Eq. 11).
 
-    `dtype` is the matmul precision of the members' hidden layers (bfloat16: a cast copy of the
-    weights, taken once per fit); the heads' outputs, the state and the KL stay float32."""
+    `dtype` is the precision of the members' matmuls (bfloat16: on a cast copy of the weights,
+    taken once per fit); their outputs, the state and the KL are float32."""
     O = dynamics.obs_dim
     weights = None if dtype == torch.float32 else dynamics.planning_weights(dtype, elites_only=False)
 
