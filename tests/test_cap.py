@@ -195,6 +195,20 @@ def test_the_posterior_margin_enters_the_setpoint_of_each_kappa_step(world):
     np.testing.assert_allclose(plain.setpoint, world.cost_threshold)
 
 
+def test_a_fixed_kappa_run_does_not_depend_on_caps_kappa_rule_settings(world):
+    """The fixed-kappa ablations share CAP's config in a study; its kappa-rule settings (here the
+    posterior margin, whose draws come from the run's generator) must not change their episodes."""
+    fixed = TabularCAPConfig(iterations=5, adaptive=False, kappa=0.1)
+    runs = [
+        run_tabular_cap(world.cmdp, world.cost_threshold, dataclasses.replace(fixed, **kw), np.random.default_rng(5))
+        for kw in ({}, {"setpoint_std": 2.5, "cost_feedback": "exact", "kappa_lr": 1.0})
+    ]
+    np.testing.assert_array_equal(runs[0].estimated_cost, runs[1].estimated_cost)
+    np.testing.assert_array_equal(runs[0].cost, runs[1].cost)
+    np.testing.assert_allclose(runs[1].kappa, 0.1)
+    np.testing.assert_allclose(runs[1].setpoint, world.cost_threshold)
+
+
 def test_the_tabular_agent_lowers_its_setpoint_by_the_posterior_std():
     """`agent.setpoint_std` in `prudent train tabular-cap`: each kappa step steers to C - z std(J_c)."""
     from prudent import envs

@@ -146,7 +146,10 @@ def update_kappa(
 ) -> None:
     """One kappa step on the measured J_c `cost` of the executed `policy`, towards the `setpoint`
     after the transitions in `model` (and, under setpoint_std, the policy's posterior cost std,
-    drawn from `rng`)."""
+    drawn from `rng`). A fixed kappa takes no step and draws nothing, so a fixed-kappa run's
+    random stream, and so its episodes, do not depend on CAP's settings."""
+    if not controller.adaptive:
+        return
     std = posterior_cost_std(model, known, policy, cfg.posterior_draws, rng) if cfg.setpoint_std else 0.0
     controller.limit = setpoint(cfg, threshold, int(model.visits.sum()), std)
     controller.update(cost)
