@@ -85,6 +85,8 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every preset")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
+    if any(item.startswith("agent.rollout_dtype=") for item in args.set):
+        parser.error("set the rollout dtype with --rollout-dtypes, not --set agent.rollout_dtype=...")
     import torch
 
     torch.set_num_threads(args.threads)
