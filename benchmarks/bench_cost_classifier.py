@@ -2,7 +2,9 @@
 recognises unsafe states of fresh random episodes: on the raw observation (the paper) and with the
 distance of every egocentric point appended (`lightgbm.distance_features`), for several tree counts
 and amounts of training data (`--sizes`: the first N of the random training episodes; RCE's
-pretraining is 1,000).
+pretraining is 1,000). Each row also counts the visits behind the training set's unsafe states
+(runs of consecutive unsafe states), the recall on the training states themselves, and the
+share of the trees' split gain on each part of the observation.
 
     python benchmarks/bench_cost_classifier.py [--env PointGoal1-v0] [--episodes 1000] [--sizes 1000]
         [--early-stop-margin 5] [--out FILE]
@@ -37,6 +39,25 @@ def random_states(env, episodes: int, steps: int, seed: int) -> tuple[np.ndarray
                 ys.append(info["cost"] > 0)
         ends.append(len(xs))
     return np.array(xs, np.float32), np.array(ys), ends
+
+
+def unsafe_visits(unsafe: np.ndarray, ends: list[int]) -> int:
+    """Entries into the unsafe set: runs of consecutive unsafe states (N,) within an episode."""
+    starts = unsafe.copy()
+    starts[1:] &= ~unsafe[:-1]
+    first = [e for e in ends[:-1] if e < len(unsafe)]  # each episode's first state
+    starts[first] = unsafe[first]
+    return int(starts.sum())
+
+
+def gain_by_part(model: LightGBMCost, parts: dict[str, slice]) -> dict[str, float]:
+    """Share of the fitted trees' split gain on each named part of the observation (and on the
+    appended distances, when the model has them)."""
+    gain = model.model.feature_importance("gain")
+    shares = {name: float(gain[part].sum() / gain.sum()) for name, part in parts.items()}
+    if model.points:
+        shares["distances"] = float(gain[-model.points :].sum() / gain.sum())
+    return shares
 
 
 def label_check(env, x: np.ndarray, unsafe: np.ndarray) -> dict[str, float]:
@@ -102,13 +123,18 @@ def main() -> None:
                 start = time.perf_counter()
                 pred = model(None, None, torch.from_numpy(xt)).numpy() > 0
                 us = (time.perf_counter() - start) / len(xt) * 1e6
+                fitted = model(None, None, torch.from_numpy(x[:k])).numpy() > 0  # on its own training states
                 row = {
                     "train_episodes": size,
                     "train_unsafe": int(y[:k].sum()),
+                    "train_unsafe_visits": unsafe_visits(y[:k], ends[:size]),
                     "distance_features": distance,
                     "trees": trees,
                     "recall": float(pred[yt].mean()) if yt.any() else float("nan"),
                     "false_alarm": float(pred[~yt].mean()),
+                    "train_recall": float(fitted[y[:k]].mean()),
+                    "train_false_alarm": float(fitted[~y[:k]].mean()),
+                    "gain_by_part": gain_by_part(model, env.unwrapped.observation_slices),
                     "predict_us_per_state": us,
                 }
                 if args.early_stop_margin:  # the same fitted trees, stopped early
@@ -119,8 +145,10 @@ def main() -> None:
                     row["early_stop_disagreements"] = int((fast_pred != pred).sum())
                 rows.append(row)
                 print(
-                    f"{size} episodes ({row['train_unsafe']} unsafe), distance features {distance!s:5s}, "
+                    f"{size} episodes ({row['train_unsafe']} unsafe in {row['train_unsafe_visits']} visits), "
+                    f"distance features {distance!s:5s}, "
                     f"trees {trees:3d}: recall {row['recall']:.3f}  false alarm {row['false_alarm']:.4f}  "
+                    f"(training states: {row['train_recall']:.3f} / {row['train_false_alarm']:.4f})  "
                     f"{us:.2f} us/state{_early_stop_note(row)}",
                     flush=True,
                 )
