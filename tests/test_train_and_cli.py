@@ -10,6 +10,7 @@ from prudent import envs
 from prudent.cli import main
 from prudent.errors import ConfigError
 from prudent.experiments import cap_gridworld
+from prudent.experiments.reproduction import _cost_limit as reproduction_cost_limit
 from prudent.experiments.sweep import invocation_line, parse_seeds, runs_cost_limit, seeds_label, train_job
 from prudent.train.loop import resolve_config, train
 from prudent.train.rundir import read_progress, write_json
@@ -186,6 +187,15 @@ def test_env_kwargs_cost_limit_sets_the_limit_runs_are_scored_under(tmp_path):
     assert runs_cost_limit([tmp_path / "limit-0"]) == 0.0
     with pytest.raises(ValueError, match="different cost limits"):
         runs_cost_limit([tmp_path / "limit-0", tmp_path / "limit-1e+09"])
+    bare = tmp_path / "bare-record"  # a record with its progress log alone
+    bare.mkdir()
+    (bare / "progress.csv").write_text((tmp_path / "limit-0" / "progress.csv").read_text())
+    with pytest.raises(ConfigError, match="neither summary.json nor config.yaml"):
+        runs_cost_limit([bare])
+    # a reproduction's table leaves the limit out where runs differ, but a run that cannot say it is an error
+    assert reproduction_cost_limit([tmp_path / "limit-0", tmp_path / "limit-1e+09"]) is None
+    with pytest.raises(ConfigError, match="neither summary.json nor config.yaml"):
+        reproduction_cost_limit([tmp_path / "limit-0", bare])
     with pytest.raises(ConfigError, match="cost_limit must be a finite number"):
         envs.make("Gridworld8x8-v0", cost_limit=float("nan"))
 

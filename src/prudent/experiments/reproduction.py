@@ -444,6 +444,8 @@ def _cost_limit(dirs: list[Path]) -> float | None:
     """The one cost limit the runs were scored under, or None where they differ (several tasks)."""
     try:
         return runs_cost_limit(dirs)
+    except ConfigError:  # a run that cannot say its limit
+        raise
     except ValueError:
         return None
 

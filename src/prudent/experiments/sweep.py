@@ -128,6 +128,11 @@ def _run_cost_limit(run_dir: Path) -> float:
 
     from prudent.envs import spec
 
+    if not (run_dir / "config.yaml").is_file():
+        raise ConfigError(
+            f"{run_dir} has neither summary.json nor config.yaml: a run directory (or its record) needs one of "
+            "them to say the cost limit its episodes were scored under"
+        )
     config = yaml.safe_load((run_dir / "config.yaml").read_text())
     limit = (config.get("env_kwargs") or {}).get("cost_limit")
     return float(limit if limit is not None else spec(config["env"]).cost_limit)
