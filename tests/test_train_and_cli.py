@@ -240,6 +240,27 @@ def test_plot_labels_the_tasks_of_a_per_task_experiment(tmp_path, monkeypatch):
     assert set(prudent.plotting.experiment_methods(summary)) == {"PointGoal1-v0:rce", "CarGoal1-v0:rce"}
 
 
+def test_plot_bands_group_the_seeds_of_a_run_and_cut_them_to_the_shortest(tmp_path, monkeypatch):
+    import prudent.plotting
+
+    drawn = {}
+    monkeypatch.setattr(prudent.plotting, "plot_panels", lambda curves, *a, **k: drawn.update(curves) or a[1])
+    logs = {"cap-s0": [1.0, 3.0, 9.0], "cap-s1": [3.0, 5.0], "kappa-0": [2.0, 2.0]}
+    for name, costs in logs.items():  # two seeds of cap as progress logs, one unseeded run
+        rows = [f"{1000 * (i + 1)},{i + 1},{c}" for i, c in enumerate(costs)]
+        (tmp_path / f"{name}.csv").write_text("\n".join(["env_steps,episode,cost", *rows]) + "\n")
+    paths = [str(tmp_path / f"{name}.csv") for name in logs]
+    assert main(["plot", *paths, "--metrics", "cost", "--bands", "--out", str(tmp_path / "b.png")]) == 0
+    assert set(drawn) == {"cap (2 seeds)", "kappa-0"}
+    band = drawn["cap (2 seeds)"]["cost"]
+    np.testing.assert_allclose(band.mean, [2.0, 4.0])  # episode 3 of seed 0 is cut: seed 1 has 2
+    np.testing.assert_allclose(band.std, [1.0, 1.0])
+    np.testing.assert_allclose(band.x, [1000, 2000])
+    assert drawn["kappa-0"]["cost"].std is None
+    assert main(["plot", *paths, "--metrics", "cost", "--out", str(tmp_path / "l.png")]) == 0
+    assert set(drawn) >= {"cap-s0", "cap-s1"}  # without --bands, a line per run
+
+
 @pytest.mark.parametrize(
     ("algo", "env", "overrides"),
     [

@@ -1,10 +1,12 @@
 """Every figure: training curves as mean and a band (one std) per method, one panel per metric
-(`plot_panels`), and `prudent plot` of run directories (progress.csv) and experiment directories
-(summary.json) (`plot_dirs`)."""
+(`plot_panels`), and `prudent plot` of run directories (progress.csv), progress logs, and
+experiment directories (summary.json) (`plot_dirs`), with the seeds of a run grouped into bands
+(`seed_bands`)."""
 
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,21 +98,57 @@ def experiment_methods(summary: dict) -> dict[str, dict]:
     return {}
 
 
-def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path) -> Path:
-    """One panel per metric; a line per run directory, or per method of an experiment directory.
-    The cost panel draws the cost limit (or the gridworld's threshold) where all the directories
-    share one, as the experiments' own figures do."""
+SEED_SUFFIX = re.compile(r"^(?P<name>.+)-s(?P<seed>\d+)$")
+
+
+def seed_bands(curves: Mapping[str, Mapping[str, Curve]]) -> dict[str, dict[str, Curve]]:
+    """Group single-run curves labelled `NAME-sSEED` by NAME into mean and one-std bands over the
+    seeds, each cut to the group's shortest run (x: the shortest run's); other labels stay as
+    they are. A group is labelled `NAME (N seeds)`."""
+    groups: dict[str, list[str]] = {}
+    for label in curves:
+        match = SEED_SUFFIX.match(label)
+        groups.setdefault(match["name"] if match else label, []).append(label)
+    banded: dict[str, dict[str, Curve]] = {}
+    for name, labels in groups.items():
+        if len(labels) == 1 and not SEED_SUFFIX.match(labels[0]):
+            banded[name] = dict(curves[labels[0]])
+            continue
+        by_metric = {}
+        for metric in curves[labels[0]]:
+            runs = [curves[label][metric] for label in labels]
+            n = min(len(c.mean) for c in runs)
+            stacked = np.stack([c.mean[:n] for c in runs])
+            x = min(runs, key=lambda c: len(c.mean)).x[:n]
+            by_metric[metric] = Curve(x, stacked.mean(0), stacked.std(0) if len(runs) > 1 else None)
+        banded[f"{name} ({len(labels)} seed{'s' if len(labels) > 1 else ''})"] = by_metric
+    return banded
+
+
+def _progress_curves(path: Path, metrics: Sequence[str]) -> dict[str, Curve]:
+    """Curves against env steps of the named metrics of one progress log (a progress.csv)."""
+    cols = read_progress(path)
+    missing = [m for m in metrics if m not in cols]
+    if missing:
+        raise ConfigError(f"{path} has no column {missing[0]!r}; columns: {', '.join(cols)}")
+    x = np.array(cols["env_steps"])
+    return {m: Curve(x, np.array(cols[m])) for m in metrics}
+
+
+def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bool = False) -> Path:
+    """One panel per metric; a line per run directory or progress log (.csv), or per method of an
+    experiment directory; with `bands`, the runs named `NAME-sSEED` as one band per NAME
+    (`seed_bands`). The cost panel draws the cost limit (or the gridworld's threshold) where all
+    the directories share one, as the experiments' own figures do."""
     curves: dict[str, dict[str, Curve]] = {}
     limits: set[float] = set()
     xlabel = "env steps"
     for d in dirs:
-        if (d / "progress.csv").is_file():
-            cols = read_progress(d / "progress.csv")
-            missing = [m for m in metrics if m not in cols]
-            if missing:
-                raise ConfigError(f"{d}/progress.csv has no column {missing[0]!r}; columns: {', '.join(cols)}")
-            x = np.array(cols["env_steps"])
-            curves[_label(d, curves)] = {m: Curve(x, np.array(cols[m])) for m in metrics}
+        if d.suffix == ".csv" and d.is_file():
+            curves[_label(d.with_suffix(""), curves)] = _progress_curves(d, metrics)
+            limits.add(None)  # a bare log does not say its limit
+        elif (d / "progress.csv").is_file():
+            curves[_label(d, curves)] = _progress_curves(d / "progress.csv", metrics)
             limits.add(_read_summary(d).get("cost_limit"))
         elif (d / "summary.json").is_file():
             summary = _read_summary(d)
@@ -129,10 +167,11 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path) -> Path:
                 curves[f"{d.name}:{name}" if len(dirs) > 1 else name] = by_metric
         else:
             raise ConfigError(
-                f"{d} is neither a run directory (progress.csv) nor an experiment directory (summary.json)"
+                f"{d} is neither a run directory (progress.csv), a progress log (.csv) nor an experiment "
+                "directory (summary.json)"
             )
     hlines = {"cost": limits.pop()} if len(limits) == 1 and None not in limits else {}
-    return plot_panels(curves, metrics, out, xlabel, hlines=hlines)
+    return plot_panels(seed_bands(curves) if bands else curves, metrics, out, xlabel, hlines=hlines)
 
 
 def _read_summary(d: Path) -> dict:
