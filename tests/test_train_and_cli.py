@@ -192,10 +192,14 @@ def test_env_kwargs_cost_limit_sets_the_limit_runs_are_scored_under(tmp_path):
     (bare / "progress.csv").write_text((tmp_path / "limit-0" / "progress.csv").read_text())
     with pytest.raises(ConfigError, match="neither summary.json nor config.yaml"):
         runs_cost_limit([bare])
-    # a reproduction's table leaves the limit out where runs differ, but a run that cannot say it is an error
-    assert reproduction_cost_limit([tmp_path / "limit-0", tmp_path / "limit-1e+09"]) is None
+    # a reproduction's table leaves the limit out where the tasks' runs differ; one task's runs under
+    # different limits, or a run that cannot say its limit, are errors
+    differ = [tmp_path / "limit-0", tmp_path / "limit-1e+09"]
+    assert reproduction_cost_limit(differ, ["PointGoal1-v0", "CarGoal1-v0"]) is None
+    with pytest.raises(ConfigError, match="Gridworld8x8-v0: the runs were scored under different cost limits"):
+        reproduction_cost_limit(differ, ["Gridworld8x8-v0"])
     with pytest.raises(ConfigError, match="neither summary.json nor config.yaml"):
-        reproduction_cost_limit([tmp_path / "limit-0", bare])
+        reproduction_cost_limit([tmp_path / "limit-0", bare], ["Gridworld8x8-v0"])
     with pytest.raises(ConfigError, match="cost_limit must be a finite number"):
         envs.make("Gridworld8x8-v0", cost_limit=float("nan"))
 

@@ -358,7 +358,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         **({"partial": True} if args.partial else {}),
         "workers": args.workers,
         "wall_s": wall,
-        "cost_limit": _cost_limit([job[4] for job in jobs]),
+        "cost_limit": _cost_limit([job[4] for job in jobs], tasks),
         "results": results,
     }
     out.mkdir(parents=True, exist_ok=True)
@@ -440,13 +440,16 @@ def method_label(summary: dict, method: str, entry: dict) -> str:
     return f"{method} (seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))} of {len(summary['seeds'])})"
 
 
-def _cost_limit(dirs: list[Path]) -> float | None:
-    """The one cost limit the runs were scored under, or None where they differ (several tasks)."""
+def _cost_limit(dirs: list[Path], tasks: list[str]) -> float | None:
+    """The one cost limit the runs were scored under, or None where they differ between tasks;
+    runs of one task under different limits are an error (their table would mix them)."""
     try:
         return runs_cost_limit(dirs)
     except ConfigError:  # a run that cannot say its limit
         raise
-    except ValueError:
+    except ValueError as err:
+        if len(tasks) == 1:
+            raise ConfigError(f"{tasks[0]}: {err}") from None
         return None
 
 
