@@ -60,6 +60,10 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
         {"--seeds 3": "--seeds 1", "--episodes 15": "--episodes 4"},
         ["--workers", "1", "--set", "env_kwargs={max_episode_steps: 20}", *TINY_MPC],
     ),
+    "prudent plot runs/mpc-toy/runs/rce-s0 runs/mpc-toy/runs/rce-s1 runs/mpc-toy/runs/rce-s2 --bands --out rce.png": (
+        {" runs/mpc-toy/runs/rce-s1 runs/mpc-toy/runs/rce-s2": ""},  # the one seed the shrunk reproduction ran
+        [],
+    ),
     "prudent bench planner --out planner.json": ({}, ["--configs", "rce-cpu", "--repeats", "1", "--no-agreement"]),
     "prudent reproduce rce-goal --tasks PointGoal1-v0,CarGoal1-v0 --seeds 3": (
         {"--seeds 3": "--seeds 1"},
