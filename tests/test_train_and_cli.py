@@ -263,6 +263,8 @@ def test_plot_bands_group_the_seeds_of_a_run_and_cut_them_to_the_shortest(tmp_pa
     assert drawn["kappa-0"]["cost"].std is None
     assert main(["plot", *paths, "--metrics", "cost", "--out", str(tmp_path / "l.png")]) == 0
     assert set(drawn) >= {"cap-s0", "cap-s1"}  # without --bands, a line per run
+    (tmp_path / "bad.csv").write_text("episode,cost\n1,2.0\n")
+    assert main(["plot", str(tmp_path / "bad.csv"), "--metrics", "cost", "--out", str(tmp_path / "x.png")]) == 2
 
 
 @pytest.mark.parametrize(

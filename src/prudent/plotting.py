@@ -128,7 +128,7 @@ def seed_bands(curves: Mapping[str, Mapping[str, Curve]]) -> dict[str, dict[str,
 def _progress_curves(path: Path, metrics: Sequence[str]) -> dict[str, Curve]:
     """Curves against env steps of the named metrics of one progress log (a progress.csv)."""
     cols = read_progress(path)
-    missing = [m for m in metrics if m not in cols]
+    missing = [m for m in ("env_steps", *metrics) if m not in cols]
     if missing:
         raise ConfigError(f"{path} has no column {missing[0]!r}; columns: {', '.join(cols)}")
     x = np.array(cols["env_steps"])
