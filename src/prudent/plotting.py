@@ -103,8 +103,9 @@ SEED_SUFFIX = re.compile(r"^(?P<name>.+)-s(?P<seed>\d+)$")
 
 def seed_bands(curves: Mapping[str, Mapping[str, Curve]]) -> dict[str, dict[str, Curve]]:
     """Group single-run curves labelled `NAME-sSEED` by NAME into mean and one-std bands over the
-    seeds, each cut to the group's shortest run (x: the shortest run's); other labels stay as
-    they are. A group is labelled `NAME (N seeds)`."""
+    seeds, each cut to the group's shortest run, against the mean x over the seeds (as the
+    reproductions' figures draw env steps); other labels stay as they are. A group is labelled
+    `NAME (N seeds)`."""
     groups: dict[str, list[str]] = {}
     for label in curves:
         match = SEED_SUFFIX.match(label)
@@ -119,7 +120,7 @@ def seed_bands(curves: Mapping[str, Mapping[str, Curve]]) -> dict[str, dict[str,
             runs = [curves[label][metric] for label in labels]
             n = min(len(c.mean) for c in runs)
             stacked = np.stack([c.mean[:n] for c in runs])
-            x = min(runs, key=lambda c: len(c.mean)).x[:n]
+            x = np.stack([c.x[:n] for c in runs]).mean(0)
             by_metric[metric] = Curve(x, stacked.mean(0), stacked.std(0) if len(runs) > 1 else None)
         banded[f"{name} ({len(labels)} seed{'s' if len(labels) > 1 else ''})"] = by_metric
     return banded

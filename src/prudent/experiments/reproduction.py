@@ -46,10 +46,11 @@ from prudent.experiments.sweep import (
     backend_from_args,
     check_choices,
     curve_stats,
+    different_limits_message,
     mean_plan_seconds,
     plot_curves,
     run_jobs,
-    runs_cost_limit,
+    runs_cost_limits,
     seed_list,
     sweep_overrides,
 )
@@ -443,14 +444,12 @@ def method_label(summary: dict, method: str, entry: dict) -> str:
 def _cost_limit(dirs: list[Path], tasks: list[str]) -> float | None:
     """The one cost limit the runs were scored under, or None where they differ between tasks;
     runs of one task under different limits are an error (their table would mix them)."""
-    try:
-        return runs_cost_limit(dirs)
-    except ConfigError:  # a run that cannot say its limit
-        raise
-    except ValueError as err:
-        if len(tasks) == 1:
-            raise ConfigError(f"{tasks[0]}: {err}") from None
-        return None
+    limits = runs_cost_limits(dirs)
+    if len(limits) == 1:
+        return limits[0]
+    if len(tasks) == 1:
+        raise ConfigError(f"{tasks[0]}: {different_limits_message(limits)}")
+    return None
 
 
 def single_task_results(summary: dict) -> dict[str, dict]:

@@ -138,11 +138,20 @@ def _run_cost_limit(run_dir: Path) -> float:
     return float(limit if limit is not None else spec(config["env"]).cost_limit)
 
 
+def runs_cost_limits(run_dirs: Sequence[Path]) -> list[float]:
+    """The distinct cost limits the runs in `run_dirs` were scored under, sorted (`_run_cost_limit`)."""
+    return sorted({_run_cost_limit(d) for d in run_dirs})
+
+
+def different_limits_message(limits: Sequence[float]) -> str:
+    return f"the runs were scored under different cost limits {list(limits)}; summarise them apart"
+
+
 def runs_cost_limit(run_dirs: Sequence[Path]) -> float:
-    """The cost limit the runs in `run_dirs` were trained and scored under (`_run_cost_limit`)."""
-    limits = sorted({_run_cost_limit(d) for d in run_dirs})
+    """The one cost limit the runs in `run_dirs` were trained and scored under."""
+    limits = runs_cost_limits(run_dirs)
     if len(limits) != 1:
-        raise ValueError(f"the runs were scored under different cost limits {limits}; summarise them apart")
+        raise ValueError(different_limits_message(limits))
     return limits[0]
 
 
