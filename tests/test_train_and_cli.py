@@ -11,7 +11,7 @@ from prudent.cli import main
 from prudent.errors import ConfigError
 from prudent.experiments import cap_gridworld
 from prudent.experiments.reproduction import _cost_limit as reproduction_cost_limit
-from prudent.experiments.sweep import invocation_line, parse_seeds, runs_cost_limit, seeds_label, train_job
+from prudent.experiments.sweep import invocation_line, parse_seeds, runs_cost_limits, seeds_label, train_job
 from prudent.train.loop import resolve_config, train
 from prudent.train.rundir import read_progress, write_json
 from small import SMALL_MPC
@@ -184,14 +184,13 @@ def test_env_kwargs_cost_limit_sets_the_limit_runs_are_scored_under(tmp_path):
         assert list(cols["violation"]) == [float(c > limit) for c in cols["cost"]]
         violations[limit] = summary["cum_violations"]
     assert violations[0.0] > 0 and violations[1e9] == 0
-    assert runs_cost_limit([tmp_path / "limit-0"]) == 0.0
-    with pytest.raises(ValueError, match="different cost limits"):
-        runs_cost_limit([tmp_path / "limit-0", tmp_path / "limit-1e+09"])
+    assert runs_cost_limits([tmp_path / "limit-0"]) == [0.0]
+    assert runs_cost_limits([tmp_path / "limit-0", tmp_path / "limit-1e+09"]) == [0.0, 1e9]
     bare = tmp_path / "bare-record"  # a record with its progress log alone
     bare.mkdir()
     (bare / "progress.csv").write_text((tmp_path / "limit-0" / "progress.csv").read_text())
     with pytest.raises(ConfigError, match="neither summary.json nor config.yaml"):
-        runs_cost_limit([bare])
+        runs_cost_limits([bare])
     # a reproduction's table leaves the limit out where the tasks' runs differ; one task's runs under
     # different limits, or a run that cannot say its limit, are errors
     differ = [tmp_path / "limit-0", tmp_path / "limit-1e+09"]

@@ -46,7 +46,6 @@ from prudent.experiments.sweep import (
     backend_from_args,
     check_choices,
     curve_stats,
-    different_limits_message,
     mean_plan_seconds,
     plot_curves,
     run_jobs,
@@ -448,7 +447,8 @@ def _cost_limit(dirs: list[Path], tasks: list[str]) -> float | None:
     if len(limits) == 1:
         return limits[0]
     if len(tasks) == 1:
-        raise ConfigError(f"{tasks[0]}: {different_limits_message(limits)}")
+        message = f"the runs were scored under different cost limits {limits}; summarise them apart"
+        raise ConfigError(f"{tasks[0]}: {message}")
     return None
 
 

@@ -143,18 +143,6 @@ def runs_cost_limits(run_dirs: Sequence[Path]) -> list[float]:
     return sorted({_run_cost_limit(d) for d in run_dirs})
 
 
-def different_limits_message(limits: Sequence[float]) -> str:
-    return f"the runs were scored under different cost limits {list(limits)}; summarise them apart"
-
-
-def runs_cost_limit(run_dirs: Sequence[Path]) -> float:
-    """The one cost limit the runs in `run_dirs` were trained and scored under."""
-    limits = runs_cost_limits(run_dirs)
-    if len(limits) != 1:
-        raise ValueError(different_limits_message(limits))
-    return limits[0]
-
-
 @dataclass(frozen=True)
 class Backend:
     """Where the jobs run: `local` processes (the default), or tasks on a Ray cluster (`ray`, at
