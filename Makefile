@@ -25,10 +25,12 @@ demo: $(STAMP)
 reproduce-cap-gridworld: $(STAMP)
 	$(BIN)/prudent reproduce cap-gridworld --out runs/cap-gridworld
 
-# One OpenMP thread per test process, so the suite keeps its speed beside a training run.
+# One test process per core (pytest-xdist), each with one OpenMP thread, so the suite keeps its
+# speed beside a training run. `make test TEST_WORKERS=0` runs it in one process.
+TEST_WORKERS ?= auto
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
-	OMP_NUM_THREADS=1 $(BIN)/python -m pytest
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -n $(TEST_WORKERS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
