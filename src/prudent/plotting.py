@@ -142,7 +142,7 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bo
     (`seed_bands`). The cost panel draws the cost limit (or the gridworld's threshold) where all
     the directories share one, as the experiments' own figures do."""
     curves: dict[str, dict[str, Curve]] = {}
-    limits: set[float] = set()
+    limits: set[float | None] = set()  # None: a run whose limit is not recorded
     xlabel = "env steps"
     for d in dirs:
         if d.suffix == ".csv" and d.is_file():
