@@ -86,6 +86,7 @@ from prudent.planning.precision import cpu_info
 from prudent.planning.rollout import rollout_scores
 from prudent.seeding import derive_seed
 from prudent.train.loop import load_run_config, resolve_config, train
+from prudent.train.progress import progress_bar
 from prudent.train.rundir import CHECKPOINTS, has_checkpoint, load_checkpoint
 
 TASKS: dict[str, tuple[str, str, list[str]]] = {  # task: (algorithm, env, training overrides)
@@ -304,10 +305,10 @@ def measure(
 
 
 def reference_states(
-    agent, env, seeds: int, max_steps: int, eval_seed: int
+    agent, env, seeds: int, max_steps: int, eval_seed: int, advance: Callable[[], None] = lambda: None
 ) -> tuple[list[list[np.ndarray]], list[torch.Tensor]]:
     """The observations at every decision of the reference planner's episodes, one list per
-    episode, and the plan (H, A) it made at each, in the same order."""
+    episode, and the plan (H, A) it made at each, in the same order; `advance()` after each."""
     paths, plans = [], []
     for s in range(seeds):
         obs, _ = env.reset(seed=derive_seed(eval_seed, s))
@@ -317,6 +318,7 @@ def reference_states(
             path.append(obs)
             obs, _, terminated, truncated, _ = env.step(agent.act(obs))
             plans.append(agent.last_plan.plan.clone())
+            advance()
             t += 1
             done = terminated or truncated or t == max_steps
         paths.append(path)
@@ -380,7 +382,9 @@ def measure_objective(
     judge, env, _ = frozen_agent(task, run_dir, "paper", threads, planner, seed=0 if seeded_states else None)
     driving = judge if driver is None else frozen_agent(task, run_dir, driver, threads, planner, seed=DRIVER_SEED)[0]
     driving.plan_metrics()
-    paths, driving_plans = reference_states(driving, env, seeds, max_steps, eval_seed)
+    with progress_bar(f"{task} driving the states", seeds * max_steps or None) as advance:
+        paths, driving_plans = reference_states(driving, env, seeds, max_steps, eval_seed, advance)
+    states = sum(len(path) for path in paths)
     driving_metrics = driving.plan_metrics()
     threshold = judge.threshold if judge.cfg.planner.rule == "constrained" else None
     reruns = [(f"{RERUN}{k}", "paper", k) for k in rerun_seeds]
@@ -396,12 +400,14 @@ def measure_objective(
             plans = driving_metrics
         else:
             agent.plan_metrics()
-            for path in paths:
-                agent.reset_episode()
-                for obs in path:
-                    agent.act(obs)
-                    state = torch.as_tensor(obs, dtype=torch.float32, device=judge.device)
-                    rows.append(plan_score(judge, state, agent.last_plan.plan, replicas, seed=len(rows)))
+            with progress_bar(f"{task} {name}", states) as advance:
+                for path in paths:
+                    agent.reset_episode()
+                    for obs in path:
+                        agent.act(obs)
+                        state = torch.as_tensor(obs, dtype=torch.float32, device=judge.device)
+                        rows.append(plan_score(judge, state, agent.last_plan.plan, replicas, seed=len(rows)))
+                        advance()
             plans = agent.plan_metrics()
         ret, cost = np.array(rows).T
         scores[name] = {

@@ -9,8 +9,8 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 
 @contextmanager
-def progress_bar(description: str, total: int, completed: int = 0, enabled: bool = True) -> Iterator:
-    """Yields `advance(n=1, status="")`; a no-op when `enabled` is False."""
+def progress_bar(description: str, total: int | None, completed: int = 0, enabled: bool = True) -> Iterator:
+    """Yields `advance(n=1, status="")`; a no-op when `enabled` is False. `total` None: not known."""
     if not enabled:
         yield lambda n=1, status="": None
         return
