@@ -447,8 +447,9 @@ def _cost_limit(dirs: list[Path], tasks: list[str]) -> float | None:
     if len(limits) == 1:
         return limits[0]
     if len(tasks) == 1:
-        message = f"the runs were scored under different cost limits {limits}; summarise them apart"
-        raise ConfigError(f"{tasks[0]}: {message}")
+        raise ConfigError(
+            f"{tasks[0]}: the runs were scored under different cost limits {limits}; summarise them apart"
+        )
     return None
 
 
