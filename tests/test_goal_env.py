@@ -262,3 +262,33 @@ def test_the_rce_presets_are_the_papers_models_and_planners(task):
         0.4,
         "max",
     )
+
+
+@pytest.mark.parametrize("task", ["PointGoal2-v0", "CarGoal2-v0"])
+def test_the_rce_goal_cpu_preset_departs_from_the_paper_only_where_its_page_says(task):
+    """The `cpu` preset of `prudent reproduce rce-goal`, resolved through the overrides its runs get:
+    members of 3 x 200 (still ReLU, 4 or 5 of them on random 80%), 30 epochs after pretraining and
+    5 per refit, 300 samples x 5 iterations with 10 elites, MPC-random 1,500 samples, 100 trees;
+    everything else the paper's (rce-goal.md, "Budget and every difference from the paper")."""
+    import argparse
+
+    from prudent.experiments import rce_goal
+    from prudent.experiments.reproduction import _overrides
+    from prudent.train.loop import resolve_config
+
+    rep = rce_goal.REPRODUCTION
+    args = argparse.Namespace(preset="cpu", set=[], random_episodes=0)
+    members = 4 if task.startswith("Point") else 5
+    for name in ("rce", "mpc-cem", "mpc-random", "rce-distance"):
+        _, cfg = resolve_config(rep.methods[name].algo, task, overrides=_overrides(rep, args, name))
+        d, p, lgb = cfg.dynamics, cfg.planner, cfg.lightgbm
+        assert (d.members, d.hidden, d.activation, d.subset_fraction) == (members, (200,) * 3, "relu", 0.8), name
+        assert (d.max_epochs, cfg.pretrain_epochs, cfg.train_every) == (5, 30, 1), name
+        assert (cfg.pretrain_episodes, cfg.pretrain_steps, cfg.random_episodes) == (1000, 50, 0), name
+        assert (lgb.n_estimators, lgb.max_depth, lgb.num_leaves, lgb.learning_rate) == (100, 8, 12, 0.3), name
+        assert lgb.distance_features == (name == "rce-distance"), name
+        assert (p.horizon, p.rollout.reward_discount) == (8, 0.98), name
+        if name == "mpc-random":
+            assert (p.optimizer, p.samples) == ("random", 1500)
+        else:
+            assert (p.samples, p.iterations, p.elites) == (300, 5, 10), name

@@ -53,7 +53,7 @@ from prudent.experiments.sweep import (
     seed_list,
     sweep_overrides,
 )
-from prudent.train.rundir import copy_record, read_progress, write_atomic, write_json
+from prudent.train.rundir import RECORD_FILES, copy_record, read_progress, write_atomic, write_json
 
 
 @dataclass(frozen=True)
@@ -195,8 +195,8 @@ class Reproduction:
                             help="with --summary-only: each (task, method) over the seeds whose runs hold episodes "
                                  "(the table names them), leaving out the runs not started")  # fmt: skip
         parser.add_argument("--records", type=Path, metavar="DIR",
-                            help="also copy each measured run's text record (config.yaml, progress.csv, "
-                                 "summary.json; no checkpoints) to DIR/[TASK/]METHOD-sSEED")  # fmt: skip
+                            help="also copy each measured run's text record (" + ", ".join(RECORD_FILES)
+                                 + " where present; no checkpoints) to DIR/[TASK/]METHOD-sSEED")  # fmt: skip
         parser.add_argument("--from-records", action="store_true",
                             help="with --summary-only and --records DIR: the table of the records in DIR, not of "
                                  "the runs under --out")  # fmt: skip
