@@ -161,6 +161,26 @@ def test_cmbpo_trains_end_to_end_and_resumes_exactly(tmp_path):
         np.testing.assert_array_equal(np.nan_to_num(part[column], nan=-1), np.nan_to_num(rows[column], nan=-1))
 
 
+def test_prudent_render_writes_a_gif_of_a_cmbpo_run(tmp_path):
+    """`prudent render` on a CMBPO run: the run's policy acts in a fresh episode of the run's task
+    (its 40-step episodes here), one frame at the reset and one per step."""
+    from PIL import Image
+
+    from prudent.cli import main
+
+    short = ["env_kwargs={episode_steps: 40}", "episodes=7", "agent.exploration_steps=120", "agent.batch_size=400"]
+    cfg, agent_cfg = resolve_config("cmbpo", "HalfCheetahSafe-v0", overrides=[*TINY, *short])
+    train(tmp_path / "run", cfg, agent_cfg, progress=False)
+    assert np.nanmax(read_progress(tmp_path / "run" / "progress.csv")["policy_epoch"]) >= 1  # an updated policy
+    try:
+        rc = main(["render", str(tmp_path / "run"), "--out", str(tmp_path / "a.gif")])
+    except RuntimeError as err:  # no offscreen OpenGL on this machine
+        pytest.skip(str(err))
+    assert rc == 0
+    gif = Image.open(tmp_path / "a.gif")
+    assert gif.size == (480, 360) and gif.n_frames == 41
+
+
 def test_cmbpo_refuses_an_env_without_known_cost_and_termination():
     from prudent.errors import ConfigError
 
