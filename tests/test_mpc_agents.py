@@ -130,6 +130,8 @@ def test_cap_kappa_steers_to_a_setpoint_under_the_limit_while_the_planner_keeps_
     # kappa += 0.1 * (cost - (2 - 1.5)): a cost of 1, under the limit 2, still raises kappa
     np.testing.assert_allclose(kappas, [1.0, 1.05, 1.1, 1.05])
     assert agent.threshold == agent.cost_limit == 2.0
+    with pytest.raises(ConfigError, match=r"kappa_setpoint_margin \(2\) must be below the env's cost limit \(2\)"):
+        agent_with_random_data("cap", 0, overrides=["agent.kappa_setpoint_margin=2"])
 
 
 def test_plan_metrics_count_the_planners_work_and_then_forget_it():

@@ -166,6 +166,12 @@ class MPCAgent:
         self.lower = torch.as_tensor(self.low_np, device=self.device)
         self.upper = torch.as_tensor(self.high_np, device=self.device)
         self.cost_limit, self.cost_discount = base.cost_limit, base.cost_discount
+        if cfg.kappa_setpoint_margin and cfg.kappa_setpoint_margin >= self.cost_limit:
+            raise ConfigError(
+                f"agent.kappa_setpoint_margin ({cfg.kappa_setpoint_margin:g}) must be below the env's cost limit "
+                f"({self.cost_limit:g}): kappa's rule would steer the episode cost to "
+                f"{self.cost_limit - cfg.kappa_setpoint_margin:g}"
+            )
         steps = getattr(base, "max_episode_steps", None) or (env.spec.max_episode_steps if env.spec else None) or 1000
         self.episode_scale = float(sum(self.cost_discount**t for t in range(int(steps))))
         self.threshold = p.cost_threshold if p.cost_threshold is not None else self.cost_limit
