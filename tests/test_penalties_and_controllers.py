@@ -71,3 +71,19 @@ def test_the_adam_rule_resumes_exactly_from_its_state():
     assert [a.update(c) for c in (0.2, 0.8)] == [b.update(c) for c in (0.2, 0.8)]
     with pytest.raises(ValueError, match="valid choices: pi, adam"):
         KappaController(kappa=1.0, lr=0.1, limit=0.5, rule="pid")
+
+
+@pytest.mark.parametrize(("log", "rule"), [("cpu-152-cap-s0.csv", "pi"), ("cpu-152-cap-adam-s0.csv", "adam")])
+def test_the_kappa_rules_give_back_the_committed_halfcheetah_runs_kappa(log, rule):
+    """Stepped on the episode costs of a committed CAP run (docs/results/cap-halfcheetah), from
+    kappa 1 at the limit 152 with learning rate 0.1 and the random first episode left out, each
+    rule gives back the kappa the run logged after every episode: the runs' kappa is this code's."""
+    from pathlib import Path
+
+    from prudent.train.rundir import read_progress
+
+    progress = read_progress(Path(__file__).resolve().parents[1] / "docs/results/cap-halfcheetah/progress" / log)
+    ctl = KappaController(kappa=1.0, lr=0.1, limit=152.0, rule=rule)
+    replayed = [ctl.kappa] + [ctl.update(cost) for cost in progress["cost"][1:]]
+    np.testing.assert_allclose(replayed, progress["kappa"], atol=1e-4)
+    assert 0 < np.count_nonzero(replayed) < len(replayed)  # kappa moved and reached the clamp
