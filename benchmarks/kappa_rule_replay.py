@@ -28,15 +28,16 @@ REPORT_EPISODES = (12, 40, 60, 70, 80, 90, 100)
 
 def replay(costs: np.ndarray, setpoint: float, rule: str, lr: float, kappa: float, skip: int) -> dict:
     """The rule's kappa, and for Adam its bias-corrected moments, after each of `costs` (E,); the
-    first `skip` episodes (the random ones, in which the agent does not step kappa) leave it as is."""
+    first `skip` episodes (the random ones, in which the agent does not step kappa) leave it as is
+    and have no moments (None)."""
     controller = KappaController(kappa, lr, setpoint, rule=rule)
     kappas, means, rms = [], [], []
     for episode, cost in enumerate(costs):
         if episode < skip:
             kappas.append(controller.kappa)
-            if rule == "adam":
-                means.append(float("nan"))
-                rms.append(float("nan"))
+            if rule == "adam":  # no step, no moments: null in the JSON
+                means.append(None)
+                rms.append(None)
             continue
         kappas.append(controller.update(float(cost)))
         if rule == "adam":
