@@ -269,7 +269,8 @@ def test_the_rce_goal_cpu_preset_departs_from_the_paper_only_where_its_page_says
     """The `cpu` preset of `prudent reproduce rce-goal`, resolved through the overrides its runs get:
     members of 3 x 200 (still ReLU, 4 or 5 of them on random 80%), 30 epochs after pretraining and
     5 per refit, 300 samples x 5 iterations with 10 elites, MPC-random 1,500 samples, 100 trees;
-    everything else the paper's (rce-goal.md, "Budget and every difference from the paper")."""
+    everything else the paper's (rce-goal.md, "Budget and every difference from the paper"). The
+    `-pretrain` extensions change only the pretraining episodes."""
     import argparse
 
     from prudent.experiments import rce_goal
@@ -279,16 +280,17 @@ def test_the_rce_goal_cpu_preset_departs_from_the_paper_only_where_its_page_says
     rep = rce_goal.REPRODUCTION
     args = argparse.Namespace(preset="cpu", set=[], random_episodes=0)
     members = 4 if task.startswith("Point") else 5
-    for name in ("rce", "mpc-cem", "mpc-random", "rce-distance"):
+    for name in ("rce", "mpc-cem", "mpc-random", "rce-distance", *(f"{m}-pretrain" for m in rce_goal.METHODS)):
         _, cfg = resolve_config(rep.methods[name].algo, task, overrides=_overrides(rep, args, name))
+        pretrain = 6000 if name.endswith("-pretrain") else 1000  # the extension's one change
         d, p, lgb = cfg.dynamics, cfg.planner, cfg.lightgbm
         assert (d.members, d.hidden, d.activation, d.subset_fraction) == (members, (200,) * 3, "relu", 0.8), name
         assert (d.max_epochs, cfg.pretrain_epochs, cfg.train_every) == (5, 30, 1), name
-        assert (cfg.pretrain_episodes, cfg.pretrain_steps, cfg.random_episodes) == (1000, 50, 0), name
+        assert (cfg.pretrain_episodes, cfg.pretrain_steps, cfg.random_episodes) == (pretrain, 50, 0), name
         assert (lgb.n_estimators, lgb.max_depth, lgb.num_leaves, lgb.learning_rate) == (100, 8, 12, 0.3), name
         assert lgb.distance_features == (name == "rce-distance"), name
         assert (p.horizon, p.rollout.reward_discount) == (8, 0.98), name
-        if name == "mpc-random":
+        if name.startswith("mpc-random"):
             assert (p.optimizer, p.samples) == ("random", 1500)
         else:
             assert (p.samples, p.iterations, p.elites) == (300, 5, 10), name

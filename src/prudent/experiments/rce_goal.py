@@ -14,7 +14,9 @@ refits every 10).
 
 Methods: the paper's three read the raw state with their LightGBM classifier, as the paper;
 `rce-distance` is an extension, RCE whose classifier's features add the distance of every
-egocentric point (goal, vases, hazards), reported in its own rows.
+egocentric point (goal, vases, hazards), reported in its own rows; so are `rce-pretrain`,
+`mpc-cem-pretrain` and `mpc-random-pretrain`, each method pretrained on 6,000 random episodes
+instead of 1,000 (how much data the raw-state classifier needs; docs/results/rce-goal.md).
 
 Presets: `paper` runs the methods' own presets (configs/rce.yaml etc.: 4 (Car: 5) ReLU members of
 3 x 1024, 500 samples x 8 iterations, MPC-random 5,000 samples, LightGBM of 400 trees).
@@ -45,7 +47,10 @@ from prudent.experiments.sweep import invocation_line, overrides_note, seeds_lab
 
 TASKS = ("PointGoal1-v0", "PointGoal2-v0", "CarGoal1-v0", "CarGoal2-v0")
 METHODS = ("rce", "mpc-cem", "mpc-random")
-EXTENSIONS = ("rce-distance",)  # not the paper's: RCE with distance features in its classifier
+# Not the paper's: RCE with distance features in its classifier; each method with more random
+# pretraining data (docs/results/raw/rce-goal-rules/RULE-pretrain.md).
+EXTENSIONS = ("rce-distance", "rce-pretrain", "mpc-cem-pretrain", "mpc-random-pretrain")
+PRETRAIN_EXTENSION = ["agent.pretrain_episodes=6000"]
 MODEL_FREE = ("trpo", "trpo-lag", "cpo")  # the paper's model-free baselines (cost limit 10), opt-in
 # RCE paper, Table I: summed cost of the first 10,000 steps (RCE / MPC-CEM / MPC-random).
 PAPER_TABLE_I = {
@@ -69,6 +74,9 @@ PRESETS: dict[str, dict[str, list[str]]] = {
         "rce-distance": [*CEM_CPU, "agent.lightgbm.distance_features=true"],
         "mpc-cem": CEM_CPU,
         "mpc-random": ["agent.planner.samples=1500"],
+        "rce-pretrain": CEM_CPU,
+        "mpc-cem-pretrain": CEM_CPU,
+        "mpc-random-pretrain": ["agent.planner.samples=1500"],
     },
 }
 STEPS, LAST = 10_000, 10
@@ -94,7 +102,8 @@ def table(summary: dict) -> list[str]:
         f"Summed cost of the first {STEPS:,} environment steps (the episodes that end within them), mean over "
         "seeds; the paper's figure after the slash; where the runs hold fewer steps, the steps summed are "
         "named. Return: mean of the last 10 episodes. Run wall time: mean over seeds, as the runs logged it "
-        "(across resumes). `rce-distance` is not the paper's: its classifier also reads distances.",
+        "(across resumes). `rce-distance` is not the paper's: its classifier also reads distances; nor are "
+        "the `-pretrain` methods: 6,000 random pretraining episodes instead of 1,000.",
         "",
         *overrides_note(summary["user_overrides"], "the preset"),
         f"| task | method | episodes run | cost, first {STEPS:,} steps (ours / paper) | last-10 return "
@@ -130,6 +139,7 @@ REPRODUCTION = Reproduction(
     methods={
         **{m: Method(m) for m in METHODS},
         "rce-distance": Method("rce"),
+        **{f"{m}-pretrain": Method(m, overrides=tuple(PRETRAIN_EXTENSION)) for m in METHODS},
         **{m: Method(m, model_free=True) for m in MODEL_FREE},
     },
     default_methods=METHODS,
