@@ -50,7 +50,7 @@ METHODS = ("rce", "mpc-cem", "mpc-random")
 # Not the paper's: RCE with distance features in its classifier; each method with more random
 # pretraining data (docs/results/raw/rce-goal-rules/RULE-pretrain.md).
 EXTENSIONS = ("rce-distance", "rce-pretrain", "mpc-cem-pretrain", "mpc-random-pretrain")
-PRETRAIN_EXTENSION = ["agent.pretrain_episodes=6000"]
+PRETRAIN_EXTENSION = ("agent.pretrain_episodes=6000",)
 MODEL_FREE = ("trpo", "trpo-lag", "cpo")  # the paper's model-free baselines (cost limit 10), opt-in
 # RCE paper, Table I: summed cost of the first 10,000 steps (RCE / MPC-CEM / MPC-random).
 PAPER_TABLE_I = {
@@ -60,6 +60,7 @@ PAPER_TABLE_I = {
     "CarGoal2-v0": (96, 578, 509.33),
 }
 CEM_CPU = ["agent.planner.samples=300", "agent.planner.iterations=5", "agent.planner.elites=10"]
+CPU_PLANNERS = {"rce": CEM_CPU, "mpc-cem": CEM_CPU, "mpc-random": ["agent.planner.samples=1500"]}
 # Overrides per preset: for every method ("all"), then per method.
 PRESETS: dict[str, dict[str, list[str]]] = {
     "paper": {"all": [], "rce-distance": ["agent.lightgbm.distance_features=true"]},
@@ -70,13 +71,9 @@ PRESETS: dict[str, dict[str, list[str]]] = {
             "agent.pretrain_epochs=30",
             "agent.lightgbm.n_estimators=100",
         ],
-        "rce": CEM_CPU,
+        **CPU_PLANNERS,
         "rce-distance": [*CEM_CPU, "agent.lightgbm.distance_features=true"],
-        "mpc-cem": CEM_CPU,
-        "mpc-random": ["agent.planner.samples=1500"],
-        "rce-pretrain": CEM_CPU,
-        "mpc-cem-pretrain": CEM_CPU,
-        "mpc-random-pretrain": ["agent.planner.samples=1500"],
+        **{f"{m}-pretrain": planner for m, planner in CPU_PLANNERS.items()},
     },
 }
 STEPS, LAST = 10_000, 10
@@ -139,7 +136,7 @@ REPRODUCTION = Reproduction(
     methods={
         **{m: Method(m) for m in METHODS},
         "rce-distance": Method("rce"),
-        **{f"{m}-pretrain": Method(m, overrides=tuple(PRETRAIN_EXTENSION)) for m in METHODS},
+        **{f"{m}-pretrain": Method(m, overrides=PRETRAIN_EXTENSION) for m in METHODS},
         **{m: Method(m, model_free=True) for m in MODEL_FREE},
     },
     default_methods=METHODS,
