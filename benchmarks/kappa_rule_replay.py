@@ -69,7 +69,11 @@ def main() -> None:
         "runs": {},
     }
     for log in args.logs:
+        if log.suffix != ".csv" or not log.is_file():
+            parser.error(f"{log}: expected a progress log (a progress.csv file)")
         progress = read_progress(log)
+        if "cost" not in progress:
+            parser.error(f"{log} has no `cost` column (columns: {', '.join(progress) or 'none'})")
         costs = np.asarray(progress["cost"], dtype=float)
         late = costs[60:100]
         run = {
@@ -79,10 +83,13 @@ def main() -> None:
             "over_limit_61_100": int((late > args.limit).sum()),
             "setpoints": {},
         }
-        print(
-            f"{log}: {len(costs)} episodes; episodes 61-100 cost {run['cost_61_100_mean']:.1f} "
-            f"+- {run['cost_61_100_std']:.1f}, {run['over_limit_61_100']} over {args.limit:g}"
+        late_line = (
+            f"; episodes 61-100 cost {run['cost_61_100_mean']:.1f} +- {run['cost_61_100_std']:.1f}, "
+            f"{run['over_limit_61_100']} over {args.limit:g}"
+            if len(late)
+            else ""
         )
+        print(f"{log}: {len(costs)} episodes{late_line}")
         for c in setpoints:
             r = replay(costs, c, args.rule, args.lr, args.kappa, args.random_episodes)
             kappa = np.asarray(r["kappa"])
