@@ -15,12 +15,11 @@ For a run that used the rule itself (`cap-adam`, C' = C) the replayed kappa is t
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 import numpy as np
 
-from prudent.safety.controllers import ADAM_BETAS, KappaController
+from prudent.safety.controllers import KappaController, adam_moments
 from prudent.train.rundir import read_progress, write_json
 
 REPORT_EPISODES = (12, 40, 60, 70, 80, 90, 100)
@@ -41,9 +40,9 @@ def replay(costs: np.ndarray, setpoint: float, rule: str, lr: float, kappa: floa
             continue
         kappas.append(controller.update(float(cost)))
         if rule == "adam":
-            (b1, b2), t = ADAM_BETAS, controller.adam["t"]
-            means.append(controller.adam["m"] / (1 - b1**t))
-            rms.append(math.sqrt(controller.adam["v"] / (1 - b2**t)))
+            mean, root = adam_moments(controller.adam)
+            means.append(mean)
+            rms.append(root)
     return {"kappa": kappas, "m": means, "rms": rms}
 
 

@@ -14,6 +14,12 @@ def pi_update(kappa: float, cost: float, limit: float, lr: float) -> float:
     return max(0.0, kappa + lr * (cost - limit))
 
 
+def adam_moments(state: dict) -> tuple[float, float]:
+    """Adam's bias-corrected running mean of the gradient and its running RMS, from `state` (m, v, t)."""
+    (b1, b2), t = ADAM_BETAS, state["t"]
+    return state["m"] / (1 - b1**t), math.sqrt(state["v"] / (1 - b2**t))
+
+
 def adam_update(kappa: float, cost: float, limit: float, lr: float, state: dict) -> float:
     """One Adam step on the loss -kappa (cost - limit) (the CAP authors' rule), clamped at 0.
 
@@ -25,8 +31,8 @@ def adam_update(kappa: float, cost: float, limit: float, lr: float, state: dict)
     m = b1 * state.get("m", 0.0) + (1 - b1) * g
     v = b2 * state.get("v", 0.0) + (1 - b2) * g * g
     state.update(m=m, v=v, t=t)
-    step = lr * (m / (1 - b1**t)) / (math.sqrt(v / (1 - b2**t)) + ADAM_EPS)
-    return max(0.0, kappa - step)
+    mean, rms = adam_moments(state)
+    return max(0.0, kappa - lr * mean / (rms + ADAM_EPS))
 
 
 @dataclass
