@@ -64,6 +64,17 @@ PRESETS: dict[str, dict[str, list[str]]] = {
 }
 
 
+def first_safe_window(ret: np.ndarray, cost: np.ndarray, target: float) -> int | None:
+    """The number of episodes up to the end of the first `WINDOW`-episode window whose mean return
+    reaches `target` with a mean episode cost within `COST_LIMIT` (None: no such window).
+    `ret`, `cost`: (episodes,)."""
+    if len(ret) < WINDOW:
+        return None
+    mean = lambda x: np.convolve(x, np.ones(WINDOW) / WINDOW, "valid")  # noqa: E731 - window means
+    ok = np.flatnonzero((mean(ret) >= target) & (mean(cost) <= COST_LIMIT))
+    return int(ok[0]) + WINDOW if len(ok) else None
+
+
 def to_target(r: Runs, fraction: float = 1.0) -> dict:
     """Table I's measure per seed (module docstring) and its mean over the seeds that got there;
     `fraction` of the paper's target return (a milestone on the way, for short budgets)."""
@@ -71,10 +82,8 @@ def to_target(r: Runs, fraction: float = 1.0) -> dict:
     per_seed = []
     for raw in r.raw:
         ret, cost, steps = (np.asarray(raw[k]) for k in ("return", "cost", "env_steps"))
-        mean = lambda x: np.convolve(x, np.ones(WINDOW) / WINDOW, "valid")  # noqa: E731 - window means
-        ok = np.flatnonzero((mean(ret) >= target) & (mean(cost) <= COST_LIMIT)) if len(ret) >= WINDOW else []
-        if len(ok):
-            end = int(ok[0]) + WINDOW  # the episodes up to the window's last
+        end = first_safe_window(ret, cost, target)
+        if end is not None:
             per_seed.append({"reached": True, "cost": float(cost[:end].sum()), "env_steps": int(steps[end - 1])})
         else:
             per_seed.append({"reached": False, "cost": float(cost.sum()), "env_steps": int(steps[-1])})
