@@ -17,12 +17,14 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
 
 from prudent.train.loop import load_run_config, resolve_config, train
 from prudent.train.rundir import read_progress
+from prudent.train.status import run_state
 from small import SHORT_TOY, SMALL_MPC
 
 RUNS = {
@@ -166,6 +168,7 @@ FAULTS = [
 def test_resume_after_kill_matches_an_uninterrupted_run(kind, point, n, reference, tmp_path):
     run_dir = tmp_path / "run"
     assert killed_run(run_dir, kind, point, n) == -signal.SIGKILL
+    assert json.loads((run_dir / "summary.json").read_text())["status"] == "running"  # as the kill left it
     summary = resume(run_dir)
     assert summary["status"] == "finished"
     got, want = rows(run_dir), rows(reference[kind])
@@ -184,7 +187,9 @@ def test_resume_after_kill_matches_an_uninterrupted_run(kind, point, n, referenc
 def test_resume_after_a_kill_at_a_random_time(delay, reference, tmp_path):
     run_dir = tmp_path / "run"
     if killed_run(run_dir, "mpc", "time", delay) != 0:  # 0: it finished first, on a fast machine
-        assert not (run_dir / "summary.json").is_file()  # SIGKILL: no summary, only rows and checkpoints
+        # SIGKILL: the summary still says running, in a process that is gone
+        assert json.loads((run_dir / "summary.json").read_text())["status"] == "running"
+        assert run_state(run_dir, now=time.time() + 3600)["state"] == "stopped"
         resume(run_dir)
     assert rows(run_dir) == rows(reference["mpc"])
 

@@ -99,6 +99,7 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
     ),
     "prudent eval runs/rce0 --episodes 1 --model-quality quality.png": ({}, []),
     "prudent eval runs/rce0 --episodes 1 --set agent.planner.iterations=2": ({}, []),
+    "prudent status runs": ({}, []),
     "prudent reproduce model-free --env ToyPointHazard-v0 --seeds 3 --out runs/mf-toy": (
         {"--seeds 3": "--seeds 1"},
         ["--episodes", "2", "--workers", "1", "--set", "env_kwargs={max_episode_steps: 20}"],

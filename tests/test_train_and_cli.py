@@ -322,3 +322,40 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
         assert "itrations" in capsys.readouterr().err
     else:  # no model to predict with
         assert main(quality) == 2 and "model-based agents" in capsys.readouterr().err
+
+
+def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_one(tmp_path, capsys):
+    import os
+    import socket
+
+    from prudent.train.rundir import copy_record
+    from prudent.train.status import run_state
+
+    cfg, agent = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=4"])
+    train(tmp_path / "runs" / "done", cfg, agent, progress=False)
+    cfg3, _ = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=3"])
+    train(tmp_path / "runs" / "part", cfg3, agent, progress=False)
+    summary_of = lambda d: json.loads((tmp_path / "runs" / d / "summary.json").read_text())  # noqa: E731
+    part = summary_of("part") | {"status": "interrupted"}
+    write_json(tmp_path / "runs" / "part" / "summary.json", part)
+    # a run in this very process, and one whose process is gone (a kill -9 leaves "running")
+    for name, pid in (("live", os.getpid()), ("killed", 2**22 + 12345)):
+        train(tmp_path / "runs" / name, cfg3, agent, progress=False)
+        write_json(tmp_path / "runs" / name / "summary.json",
+                   summary_of(name) | {"status": "running", "pid": pid, "host": socket.gethostname()})  # fmt: skip
+    later = __import__("time").time() + 3600  # long after the last row: no run counts as running by its log
+    states = {d: run_state(tmp_path / "runs" / d, now=later)["state"] for d in ("done", "part", "live", "killed")}
+    assert states == {"done": "finished", "part": "interrupted", "live": "running", "killed": "stopped"}
+    done = run_state(tmp_path / "runs" / "done")
+    assert (done["episodes"], done["planned_episodes"], done["checkpoint"], done["env_steps"]) == (4, 4, 4, 200)
+    assert main(["status", str(tmp_path / "runs"), "--json", str(tmp_path / "status.json")]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in ("done", "part", "live", "killed"))
+    assert len(json.loads((tmp_path / "status.json").read_text())["runs"]) == 4
+    # a running run's record leaves out its process and machine
+    copy_record(tmp_path / "runs" / "live", tmp_path / "record")
+    recorded = json.loads((tmp_path / "record" / "summary.json").read_text())
+    assert recorded["status"] == "running" and "pid" not in recorded and "host" not in recorded
+    assert main(["status", str(tmp_path / "nowhere")]) == 2 and "does not exist" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["status", str(tmp_path / "empty")]) == 2 and "no run directory" in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""The `prudent` command line: list, config, train, reproduce, plot."""
+"""The `prudent` command line: list, config, train, reproduce, bench, eval, render, status, plot."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import NoReturn
 
+from rich import box
 from rich.console import Console
 from rich.table import Table
 
@@ -195,6 +196,51 @@ def _cmd_render(args: argparse.Namespace) -> None:
     console.print(f"animation: {path}")
 
 
+def _cmd_status(args: argparse.Namespace) -> None:
+    from prudent.train.status import find_runs, run_state
+
+    roots = [Path(p) for p in args.dirs]
+    try:
+        runs = find_runs(roots)
+    except FileNotFoundError as err:
+        raise PrudentError(f"{err}; give run directories or folders that hold them") from None
+    if not runs:
+        raise PrudentError(f"no run directory (one with a config.yaml) at or under {', '.join(args.dirs)}")
+    states = [run_state(r) for r in runs]
+
+    def name(run: Path) -> str:  # the run's path under the folder it was found in
+        root = next((r for r in roots if run == r or r in run.parents), None)
+        return str(run if root is None or run == root else run.relative_to(root))
+
+    headers = ("done", "checkpoint", "return", "cost", "violations", "state", "idle")
+    rows = []
+    for run, s in zip(runs, states, strict=True):
+        done = (f"{s['env_steps']:,}/{s['max_env_steps']:,}" if s["max_env_steps"]
+                else f"{s['episodes']}/{s['planned_episodes']}")  # fmt: skip
+        rows.append((f"{name(run)} ({s['algo']})", done, "" if s["checkpoint"] is None else str(s["checkpoint"]),
+                     "" if s["last10_return"] is None else _figure(s["last10_return"]),
+                     "" if s["last10_cost"] is None else _figure(s["last10_cost"]), str(s["violations"]),
+                     s["state"] + (f": {s['error']}" if s["error"] else ""),
+                     "" if s["idle_s"] is None else f"{s['idle_s'] / 60:.0f} min"))  # fmt: skip
+    if console.width >= 110:
+        table = Table("run (algorithm)", *headers, box=box.SIMPLE_HEAD, pad_edge=False)
+        for row in rows:
+            table.add_row(*row)
+        console.print(table)
+    else:  # a narrow terminal: each run on a line of its own, its figures on the next
+        for row in rows:
+            console.print(row[0], highlight=False)
+            console.print("  " + ", ".join(f"{h} {v}" for h, v in zip(headers, row[1:], strict=True) if v),
+                          highlight=False)  # fmt: skip
+    console.print("done: episodes (env steps under a step budget); return, cost: the last 10 episodes' means; "
+                  "idle: since the last logged episode; checkpoint: the episode a resume starts from")  # fmt: skip
+    if args.json:
+        from prudent.train.rundir import write_json
+
+        write_json(Path(args.json), {"runs": states})
+        console.print(f"written: {args.json}")
+
+
 class _ReproduceHelp(argparse.Action):
     """`prudent reproduce --help`: the usage, then every reproduction with its description (the
     reproductions are imported only here, not for every command)."""
@@ -286,6 +332,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="GIF path (default RUN_DIR/render.gif)")
     p.add_argument("--episodes", type=positive_int, default=1)
     p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser("status", help="where each run at or under some folders stands: episodes, checkpoint, state")
+    p.add_argument("dirs", nargs="+", help="run directories, or folders that hold them (searched recursively)")
+    p.add_argument("--json", metavar="PATH", help="also write the figures as JSON here")
+    p.set_defaults(func=_cmd_status)
 
     p = sub.add_parser("plot", help="plot curves of run or experiment directories (or progress logs) into a PNG")
     p.add_argument("dirs", nargs="+", help="run directories, progress logs (.csv) or experiment directories")

@@ -9,7 +9,9 @@ so a resumed run reproduces the episodes of an uninterrupted one.
 from __future__ import annotations
 
 import json
+import os
 import signal
+import socket
 import threading
 import time
 import traceback
@@ -341,6 +343,9 @@ def train(
     resumed_at = state.episode
     logger = RunLogger(run_dir, tensorboard=cfg.tensorboard)
     status, error = "running", None
+    # until the run stops, its summary says it is running and in which process (`prudent status`)
+    write_json(run_dir / "summary.json", _summary(cfg, state, history, limit, status, pid=os.getpid(),
+                                                  host=socket.gethostname()))  # fmt: skip
 
     def checkpoint() -> None:
         logger.flush()  # the events up to a checkpoint are on disk with it

@@ -29,6 +29,7 @@ CHECKPOINTS = "checkpoints"
 LATEST, PREVIOUS = "latest.pt", "previous.pt"
 RECORD_FILES = ("config.yaml", "progress.csv", "summary.json", "pretrain.json")  # a run's text record
 RUN_FILES = (*RECORD_FILES, CHECKPOINTS, "tb")
+PROCESS_KEYS = ("pid", "host")  # a running run's summary.json: its process, on which machine
 
 
 def warn(message: str) -> None:
@@ -47,7 +48,8 @@ def write_atomic(path: Path, text: str) -> None:
 def copy_record(run_dir: Path, dest: Path) -> None:
     """Copy a run's text record (the RECORD_FILES it has: no checkpoints, no TensorBoard events)
     into `dest`, each file written atomically. Of a progress.csv still being written only its
-    complete rows are copied. `dest` then summarises as the run does (`prudent reproduce --from-records`)."""
+    complete rows are copied, and of a running run's summary.json not its process and machine.
+    `dest` then summarises as the run does (`prudent reproduce --from-records`)."""
     for name in RECORD_FILES:
         src = run_dir / name
         if not src.is_file():
@@ -55,6 +57,9 @@ def copy_record(run_dir: Path, dest: Path) -> None:
         text = src.read_text()
         if name == "progress.csv":
             text = text[: text.rfind(LINE_END) + 1]  # a row half-appended at this moment is left out
+        if name == "summary.json":  # a running run's process and machine stay out of its record
+            summary = {k: v for k, v in json.loads(text).items() if k not in PROCESS_KEYS}
+            text = json.dumps(summary, indent=2) + "\n"
         write_atomic(dest / name, text)
 
 

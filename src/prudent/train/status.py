@@ -1,0 +1,97 @@
+"""`prudent status`: where each run under some directories stands, read from its files alone
+(config.yaml, progress.csv, summary.json, checkpoints), so it works while the runs go on.
+
+A run's state:
+- `running`: its summary.json says so (a run writes that when it starts, with its process id)
+  and that process is alive on this machine, or, for a run that wrote no such line, its progress
+  log grew within the last three episodes' time (at least ten minutes);
+- `finished`, `interrupted` (Ctrl-C or SIGTERM: it resumes from its checkpoint) or `crashed` (with
+  the error's last line), as its summary.json says;
+- `stopped`: none of these (killed, or its machine went away): it resumes from its checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, holds_run, read_progress
+
+STALE_EPISODES, STALE_MIN_S = 3, 600.0
+
+
+def find_runs(paths: Iterable[Path]) -> list[Path]:
+    """Every run directory at or under `paths` (one with a config.yaml), sorted; a path that does
+    not exist raises FileNotFoundError."""
+    runs: set[Path] = set()
+    for path in map(Path, paths):
+        if not path.exists():
+            raise FileNotFoundError(f"{path} does not exist")
+        if holds_run(path) and (path / "config.yaml").is_file():
+            runs.add(path)
+        runs.update(p.parent for p in path.rglob("config.yaml") if "aborted-" not in str(p.parent.name))
+    return sorted(runs)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: it exists
+        return True
+    return True
+
+
+def run_state(run_dir: Path, now: float | None = None) -> dict:
+    """One run's standing: algo, env, seed, episodes logged and planned, env steps, the checkpoint a
+    resume starts from (episode), last-10 return and cost, violations, state, and the seconds since
+    its progress log last grew."""
+    import yaml
+
+    now = time.time() if now is None else now
+    cfg = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
+    progress = run_dir / "progress.csv"
+    cols = read_progress(progress) if progress.is_file() else {}
+    summary_path = run_dir / "summary.json"
+    try:
+        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    except ValueError:
+        summary = {}
+    ret, cost = np.asarray(cols.get("return", [])), np.asarray(cols.get("cost", []))
+    wall = np.asarray(cols.get("wall_s", []))
+    age = now - progress.stat().st_mtime if progress.is_file() else None
+    state = summary.get("status", "stopped")
+    if state == "running":
+        here = summary.get("host") == socket.gethostname()
+        state = "running" if here and _alive(int(summary.get("pid", -1))) else "stopped"
+    elif age is not None and summary_path.is_file() and summary_path.stat().st_mtime < progress.stat().st_mtime:
+        state = "stopped"  # rows logged after the summary: it ran again since, and wrote none
+    if state == "stopped" and age is not None:
+        durations = np.diff(wall, prepend=0.0)[-STALE_EPISODES:]  # the last episodes' seconds
+        episode_s = float(np.median(durations)) if len(durations) else 0.0
+        if age < max(STALE_MIN_S, STALE_EPISODES * episode_s):
+            state = "running"
+    return {
+        "run": str(run_dir),
+        "algo": cfg.get("algo"),
+        "env": cfg.get("env"),
+        "seed": cfg.get("seed"),
+        "episodes": len(ret),
+        "planned_episodes": cfg.get("episodes"),
+        "max_env_steps": cfg.get("max_env_steps") or None,
+        "env_steps": int(cols["env_steps"][-1]) if len(ret) else 0,
+        "checkpoint": checkpoint_episode(run_dir / CHECKPOINTS) if (run_dir / CHECKPOINTS).is_dir() else None,
+        "last10_return": float(ret[-10:].mean()) if len(ret) else None,
+        "last10_cost": float(cost[-10:].mean()) if len(ret) else None,
+        "violations": int(cols["cum_violations"][-1]) if len(ret) else 0,
+        "state": state,
+        "error": ((summary.get("error") or "").strip().splitlines() or [None])[-1] if state == "crashed" else None,
+        "idle_s": age,
+    }
