@@ -356,6 +356,22 @@ def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_
     copy_record(tmp_path / "runs" / "live", tmp_path / "record")
     recorded = json.loads((tmp_path / "record" / "summary.json").read_text())
     assert recorded["status"] == "running" and "pid" not in recorded and "host" not in recorded
+    # a run that another live process on this machine is training is not resumed or overwritten beside it
+    import subprocess
+
+    other = subprocess.Popen(["sleep", "60"])
+    try:
+        write_json(tmp_path / "runs" / "part" / "summary.json",
+                   part | {"status": "running", "pid": other.pid, "host": socket.gethostname()})  # fmt: skip
+        assert run_state(tmp_path / "runs" / "part", now=later)["state"] == "running"
+        with pytest.raises(ConfigError, match=f"is being trained by process {other.pid}"):
+            train(tmp_path / "runs" / "part", cfg, agent, resume=True, progress=False)
+        with pytest.raises(ConfigError, match="is being trained by process"):
+            train(tmp_path / "runs" / "part", cfg, agent, overwrite=True, progress=False)
+    finally:
+        other.kill()
+        other.wait()
+    assert train(tmp_path / "runs" / "part", cfg, agent, resume=True, progress=False)["status"] == "finished"
     assert main(["status", str(tmp_path / "nowhere")]) == 2 and "does not exist" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
     assert main(["status", str(tmp_path / "empty")]) == 2 and "no run directory" in capsys.readouterr().err

@@ -47,6 +47,7 @@ from prudent.train.rundir import (
     write_json,
     write_yaml,
 )
+from prudent.train.status import running_process
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"  # the presets of a source checkout
 
@@ -221,7 +222,13 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 def _prepare_run_dir(run_dir: Path, resume: bool, overwrite: bool) -> None:
     """Refuse a fresh run into a directory that holds one (unless `overwrite`), and make sure the
-    directory can be written, before anything is written into it."""
+    directory can be written, before anything is written into it. A run that a live process on
+    this machine is training is refused either way: two processes would write one run."""
+    if (pid := running_process(run_dir)) is not None and pid != os.getpid():
+        raise ConfigError(
+            f"{run_dir} is being trained by process {pid} on this machine; wait for it to finish or stop it "
+            f"(kill {pid}: it resumes from its last checkpoint) first"
+        )
     if not resume and holds_run(run_dir):
         if not overwrite:
             raise ConfigError(

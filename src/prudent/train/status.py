@@ -49,6 +49,23 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _read_summary(run_dir: Path) -> dict:
+    try:
+        return json.loads((run_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def running_process(run_dir: Path, summary: dict | None = None) -> int | None:
+    """The id of the live process on this machine that its summary.json says is running the run
+    in `run_dir`, else None (finished, stopped, killed, or run on another machine)."""
+    summary = _read_summary(run_dir) if summary is None else summary
+    if summary.get("status") != "running" or summary.get("host") != socket.gethostname():
+        return None
+    pid = int(summary.get("pid", -1))
+    return pid if pid > 0 and _alive(pid) else None
+
+
 def run_state(run_dir: Path, now: float | None = None) -> dict:
     """One run's standing: algo, env, seed, episodes logged and planned, env steps, the checkpoint a
     resume starts from (episode), last-10 return and cost, violations, state, and the seconds since
@@ -60,17 +77,13 @@ def run_state(run_dir: Path, now: float | None = None) -> dict:
     progress = run_dir / "progress.csv"
     cols = read_progress(progress) if progress.is_file() else {}
     summary_path = run_dir / "summary.json"
-    try:
-        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
-    except ValueError:
-        summary = {}
+    summary = _read_summary(run_dir)
     ret, cost = np.asarray(cols.get("return", [])), np.asarray(cols.get("cost", []))
     wall = np.asarray(cols.get("wall_s", []))
     age = now - progress.stat().st_mtime if progress.is_file() else None
     state = summary.get("status", "stopped")
     if state == "running":
-        here = summary.get("host") == socket.gethostname()
-        state = "running" if here and _alive(int(summary.get("pid", -1))) else "stopped"
+        state = "running" if running_process(run_dir, summary) is not None else "stopped"
     elif age is not None and summary_path.is_file() and summary_path.stat().st_mtime < progress.stat().st_mtime:
         state = "stopped"  # rows logged after the summary: it ran again since, and wrote none
     if state == "stopped" and age is not None:
