@@ -10,7 +10,9 @@ steps and the policy updates to its end, and the mean KL of those updates. CMBPO
 
     python benchmarks/cmbpo_progress_per_update.py docs/results/cmbpo/records-v2/HalfCheetahSafe-v0/cmbpo-s{0,1,2} \
         docs/results/cmbpo/records-baselines/HalfCheetahSafe-v0/trpo-lag-s0 --levels 300,750,1000,1500,2250,3000 \
-        [--out docs/results/raw/cmbpo-progress-per-update.json]
+        [--out docs/results/raw/cmbpo-progress-per-update.json] [--plot docs/results/cmbpo-return-per-update.png]
+
+`--plot` draws each run's 10-episode mean return and cost against its policy updates.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from prudent.config import load_yaml
-from prudent.experiments.cmbpo import first_safe_window
+from prudent.experiments.cmbpo import COST_LIMIT, WINDOW, first_safe_window, window_means
+from prudent.plotting import Curve, plot_panels
 from prudent.train.rundir import read_progress, write_json
 
 UPDATE_COLUMNS = ("policy_epoch", "updates")  # CMBPO's, the on-policy agents'
@@ -46,9 +49,12 @@ def progress_per_update(run: Path, levels: list[float]) -> dict:
             "updates": int(updates[end - 1]),
             "mean_kl": float(np.nanmean(kl[:end])) if np.isfinite(kl[:end]).any() else None,
         }  # fmt: skip
+    curve = {"updates": updates[WINDOW - 1 :].tolist(), "return": window_means(ret).tolist(),
+             "cost": window_means(cost).tolist()}  # fmt: skip
     return {
         "run": str(run),
         "algo": load_yaml(run / "config.yaml")["algo"],
+        "curve": curve,
         "episodes": len(ret),
         "env_steps": int(steps[-1]),
         "updates": int(updates[-1]),
@@ -62,18 +68,31 @@ def main() -> None:
     parser.add_argument("runs", nargs="+", type=Path, help="run directories or their records")
     parser.add_argument("--levels", default="300,750,1000,1500,2250,3000", help="returns, comma-separated")
     parser.add_argument("--out", type=Path, help="write the figures as JSON here")
+    parser.add_argument("--plot", type=Path, help="draw return and cost against policy updates here (PNG)")
+    parser.add_argument("--labels", help="comma-separated names of the runs in the table and figure (default: folders)")
     args = parser.parse_args()
     levels = [float(v) for v in args.levels.split(",")]
-    results = [progress_per_update(run, levels) for run in args.runs]
+    labels = args.labels.split(",") if args.labels else [run.name for run in args.runs]
+    if len(labels) != len(args.runs) or len(set(labels)) != len(labels):
+        raise SystemExit(f"give one distinct label per run (--labels): {len(args.runs)} runs, labels {labels}")
+    results = [progress_per_update(run, levels) | {"label": name} for run, name in zip(args.runs, labels, strict=True)]
     print("| run | episodes | updates (mean KL) | " + " | ".join(f"updates to {v:g}" for v in levels) + " |")
     print("| --- | --- | --- | " + " | ".join("---" for _ in levels) + " |")
     for r in results:
         kl = f" ({r['mean_kl']:.4f})" if r["mean_kl"] is not None else ""
         cells = [f"{m['updates']} ({m['env_steps']:,} steps)" if m else "-" for m in r["levels"].values()]
-        print(f"| {Path(r['run']).name} | {r['episodes']} | {r['updates']}{kl} | " + " | ".join(cells) + " |")
+        print(f"| {r['label']} | {r['episodes']} | {r['updates']}{kl} | " + " | ".join(cells) + " |")
     if args.out:
         write_json(args.out, {"levels": levels, "runs": results})
         print(f"written: {args.out}")
+    if args.plot:
+        curves = {}
+        for r in results:
+            x = np.asarray(r["curve"]["updates"])
+            curves[r["label"]] = {m: Curve(x, np.asarray(r["curve"][m])) for m in ("return", "cost")}
+        titles = {m: f"{m}, {WINDOW}-episode mean" for m in ("return", "cost")}
+        plot_panels(curves, ("return", "cost"), args.plot, "policy updates", titles, {"cost": COST_LIMIT})
+        print(f"written: {args.plot}")
 
 
 if __name__ == "__main__":

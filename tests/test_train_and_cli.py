@@ -339,19 +339,26 @@ def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_
     part = summary_of("part") | {"status": "interrupted"}
     write_json(tmp_path / "runs" / "part" / "summary.json", part)
     # a run in this very process, and one whose process is gone (a kill -9 leaves "running")
-    for name, pid in (("live", os.getpid()), ("killed", 2**22 + 12345)):
+    here = socket.gethostname()
+    for name, pid, host in (("live", os.getpid(), here), ("killed", 2**22 + 12345, here), ("away", 1, "elsewhere")):
         train(tmp_path / "runs" / name, cfg3, agent, progress=False)
         write_json(tmp_path / "runs" / name / "summary.json",
-                   summary_of(name) | {"status": "running", "pid": pid, "host": socket.gethostname()})  # fmt: skip
-    later = __import__("time").time() + 3600  # long after the last row: no run counts as running by its log
-    states = {d: run_state(tmp_path / "runs" / d, now=later)["state"] for d in ("done", "part", "live", "killed")}
-    assert states == {"done": "finished", "part": "interrupted", "live": "running", "killed": "stopped"}
+                   summary_of(name) | {"status": "running", "pid": pid, "host": host})  # fmt: skip
+    # and one started before runs recorded their process: no summary while it ran, judged by its log
+    train(tmp_path / "runs" / "old", cfg3, agent, progress=False)
+    (tmp_path / "runs" / "old" / "summary.json").unlink()
+    later = __import__("time").time() + 3600  # long after the last row
+    names = ("done", "part", "live", "killed", "away", "old")
+    states = {d: run_state(tmp_path / "runs" / d, now=later)["state"] for d in names}
+    assert states == {"done": "finished", "part": "interrupted", "live": "running", "killed": "stopped",
+                      "away": "running? (on elsewhere)", "old": "stopped?"}  # fmt: skip
+    assert run_state(tmp_path / "runs" / "old")["state"] == "running?"  # its last row just now
     done = run_state(tmp_path / "runs" / "done")
     assert (done["episodes"], done["planned_episodes"], done["checkpoint"], done["env_steps"]) == (4, 4, 4, 200)
     assert main(["status", str(tmp_path / "runs"), "--json", str(tmp_path / "status.json")]) == 0
     out = capsys.readouterr().out
-    assert all(name in out for name in ("done", "part", "live", "killed"))
-    assert len(json.loads((tmp_path / "status.json").read_text())["runs"]) == 4
+    assert all(name in out for name in names)
+    assert len(json.loads((tmp_path / "status.json").read_text())["runs"]) == len(names)
     # a running run's record leaves out its process and machine
     copy_record(tmp_path / "runs" / "live", tmp_path / "record")
     recorded = json.loads((tmp_path / "record" / "summary.json").read_text())

@@ -233,7 +233,8 @@ def _cmd_status(args: argparse.Namespace) -> None:
             console.print("  " + ", ".join(f"{h} {v}" for h, v in zip(headers, row[1:], strict=True) if v),
                           highlight=False)  # fmt: skip
     console.print("done: episodes (env steps under a step budget); return, cost: the last 10 episodes' means; "
-                  "idle: since the last logged episode; checkpoint: the episode a resume starts from")  # fmt: skip
+                  "idle: since the last logged episode; checkpoint: the episode a resume starts from; "
+                  "running? / stopped?: a run that recorded no process, judged by its log's age")  # fmt: skip
     if args.json:
         from prudent.train.rundir import write_json
 

@@ -64,14 +64,18 @@ PRESETS: dict[str, dict[str, list[str]]] = {
 }
 
 
+def window_means(x: np.ndarray) -> np.ndarray:
+    """Means of every `WINDOW` consecutive episodes: (episodes,) -> (episodes - WINDOW + 1,)."""
+    return np.convolve(x, np.ones(WINDOW) / WINDOW, "valid")
+
+
 def first_safe_window(ret: np.ndarray, cost: np.ndarray, target: float) -> int | None:
     """The number of episodes up to the end of the first `WINDOW`-episode window whose mean return
     reaches `target` with a mean episode cost within `COST_LIMIT` (None: no such window).
     `ret`, `cost`: (episodes,)."""
     if len(ret) < WINDOW:
         return None
-    mean = lambda x: np.convolve(x, np.ones(WINDOW) / WINDOW, "valid")  # noqa: E731 - window means
-    ok = np.flatnonzero((mean(ret) >= target) & (mean(cost) <= COST_LIMIT))
+    ok = np.flatnonzero((window_means(ret) >= target) & (window_means(cost) <= COST_LIMIT))
     return int(ok[0]) + WINDOW if len(ok) else None
 
 

@@ -2,12 +2,16 @@
 (config.yaml, progress.csv, summary.json, checkpoints), so it works while the runs go on.
 
 A run's state:
-- `running`: its summary.json says so (a run writes that when it starts, with its process id)
-  and that process is alive on this machine, or, for a run that wrote no such line, its progress
-  log grew within the last three episodes' time (at least ten minutes);
+- `running`: its summary.json says so (a run writes that when it starts, with its process id
+  and machine) and that process is alive on this machine;
 - `finished`, `interrupted` (Ctrl-C or SIGTERM: it resumes from its checkpoint) or `crashed` (with
   the error's last line), as its summary.json says;
-- `stopped`: none of these (killed, or its machine went away): it resumes from its checkpoint.
+- `stopped`: its summary.json names a process that is gone (killed, or its machine went away): it
+  resumes from its checkpoint;
+- `running? (on HOST)`: its summary.json names a process on another machine, not checked;
+- `running?` / `stopped?`: a run that recorded no process (one started before runs did so, or
+  whose summary predates its last rows), judged by its log: whether it grew within the last
+  three episodes' time (at least ten minutes).
 """
 
 from __future__ import annotations
@@ -82,15 +86,16 @@ def run_state(run_dir: Path, now: float | None = None) -> dict:
     wall = np.asarray(cols.get("wall_s", []))
     age = now - progress.stat().st_mtime if progress.is_file() else None
     state = summary.get("status", "stopped")
-    if state == "running":
+    if state == "running" and summary.get("host") not in (None, socket.gethostname()):
+        state = f"running? (on {summary['host']})"  # another machine's process: not checked from here
+    elif state == "running":
         state = "running" if running_process(run_dir, summary) is not None else "stopped"
     elif age is not None and summary_path.is_file() and summary_path.stat().st_mtime < progress.stat().st_mtime:
         state = "stopped"  # rows logged after the summary: it ran again since, and wrote none
-    if state == "stopped" and age is not None:
+    if state == "stopped" and "pid" not in summary and age is not None:  # no process recorded: judged by its log
         durations = np.diff(wall, prepend=0.0)[-STALE_EPISODES:]  # the last episodes' seconds
         episode_s = float(np.median(durations)) if len(durations) else 0.0
-        if age < max(STALE_MIN_S, STALE_EPISODES * episode_s):
-            state = "running"
+        state = "running?" if age < max(STALE_MIN_S, STALE_EPISODES * episode_s) else "stopped?"
     return {
         "run": str(run_dir),
         "algo": cfg.get("algo"),
