@@ -49,8 +49,8 @@ def progress_per_update(run: Path, levels: list[float]) -> dict:
             "updates": int(updates[end - 1]),
             "mean_kl": float(np.nanmean(kl[:end])) if np.isfinite(kl[:end]).any() else None,
         }  # fmt: skip
-    curve = {"updates": updates[WINDOW - 1 :].tolist(), "return": window_means(ret).tolist(),
-             "cost": window_means(cost).tolist()}  # fmt: skip
+    curve = {"updates": updates[WINDOW - 1 :].astype(int).tolist(),  # the figure's: 10-episode means
+             "return": window_means(ret).round(1).tolist(), "cost": window_means(cost).round(1).tolist()}  # fmt: skip
     return {
         "run": str(run),
         "algo": load_yaml(run / "config.yaml")["algo"],

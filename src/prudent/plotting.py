@@ -61,7 +61,8 @@ def plot_panels(
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    ncol = min(len(labels), 7 if len(labels) <= 7 else 5)
+    entry_in = 0.09 * (max(map(len, labels), default=1) + 5)  # a legend entry's width in inches, about
+    ncol = max(1, min(len(labels), int(fig.get_figwidth() // entry_in), 7 if len(labels) <= 7 else 5))
     rows = -(-len(labels) // ncol)
     fig.legend(handles, labels, loc="lower center", ncol=ncol, frameon=False)
     fig.tight_layout(rect=(0, 0.06 + 0.05 * rows, 1, 1))
