@@ -18,6 +18,7 @@ steps and the policy updates to its end, and the mean KL of those updates. CMBPO
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 from prudent.config import load_yaml
 from prudent.experiments.cmbpo import COST_LIMIT, WINDOW, first_safe_window, window_means
 from prudent.plotting import Curve, plot_panels
-from prudent.train.rundir import read_progress, write_json
+from prudent.train.rundir import read_progress, write_atomic
 
 UPDATE_COLUMNS = ("policy_epoch", "updates")  # CMBPO's, the on-policy agents'
 
@@ -82,8 +83,8 @@ def main() -> None:
         kl = f" ({r['mean_kl']:.4f})" if r["mean_kl"] is not None else ""
         cells = [f"{m['updates']} ({m['env_steps']:,} steps)" if m else "-" for m in r["levels"].values()]
         print(f"| {r['label']} | {r['episodes']} | {r['updates']}{kl} | " + " | ".join(cells) + " |")
-    if args.out:
-        write_json(args.out, {"levels": levels, "runs": results})
+    if args.out:  # compact: the curves are long
+        write_atomic(args.out, json.dumps({"levels": levels, "runs": results}, separators=(",", ":")) + "\n")
         print(f"written: {args.out}")
     if args.plot:
         curves = {}
