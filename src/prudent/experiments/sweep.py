@@ -27,7 +27,7 @@ from prudent.config import positive_int
 from prudent.errors import ConfigError
 from prudent.plotting import Curve, plot_panels
 from prudent.train.progress import progress_bar
-from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, holds_run
+from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, holds_run, read_summary
 
 Job = tuple[str, str, int, int, Path, list[str]]
 
@@ -97,11 +97,7 @@ def train_job(job: Job) -> Path:
 
 def _finished_summary(run_dir: Path) -> dict:
     """A finished run's summary.json, else {}."""
-    path = run_dir / "summary.json"
-    try:
-        summary = json.loads(path.read_text()) if path.is_file() else {}
-    except ValueError:
-        summary = {}
+    summary = read_summary(run_dir)
     return summary if summary.get("status") == "finished" else {}
 
 

@@ -8,7 +8,6 @@ so a resumed run reproduces the episodes of an uninterrupted one.
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket
@@ -39,6 +38,7 @@ from prudent.train.rundir import (
     load_checkpoint,
     probe_folder,
     read_progress,
+    read_summary,
     remove_run,
     save_checkpoint,
     set_aside,
@@ -244,10 +244,7 @@ def _prepare_run_dir(run_dir: Path, resume: bool, overwrite: bool) -> None:
 
 def _finished(run_dir: Path) -> bool:
     """Whether summary.json says the run finished (a run killed after its last checkpoint did not)."""
-    try:
-        return json.loads((run_dir / "summary.json").read_text()).get("status") == "finished"
-    except (OSError, ValueError):
-        return False
+    return read_summary(run_dir).get("status") == "finished"
 
 
 def budget_spent(cfg: TrainConfig, env_steps: int) -> bool:

@@ -98,6 +98,14 @@ def holds_run(run_dir: Path) -> bool:
     return any((Path(run_dir) / name).exists() for name in RUN_FILES[:5])
 
 
+def read_summary(run_dir: Path) -> dict[str, Any]:
+    """A run's summary.json, or {} where it has none that reads (missing, cut short, malformed)."""
+    try:
+        return json.loads((Path(run_dir) / "summary.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
 def remove_run(run_dir: Path) -> None:
     """Delete a run's files from `run_dir` (`--overwrite`); other files in it are left alone."""
     for name in RUN_FILES:

@@ -16,7 +16,6 @@ A run's state:
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 import time
@@ -25,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, holds_run, read_progress
+from prudent.config import load_yaml
+from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, read_progress, read_summary
 
 STALE_EPISODES, STALE_MIN_S = 3, 600.0
 
@@ -37,9 +37,7 @@ def find_runs(paths: Iterable[Path]) -> list[Path]:
     for path in map(Path, paths):
         if not path.exists():
             raise FileNotFoundError(f"{path} does not exist")
-        if holds_run(path) and (path / "config.yaml").is_file():
-            runs.add(path)
-        runs.update(p.parent for p in path.rglob("config.yaml") if "aborted-" not in str(p.parent.name))
+        runs.update(p.parent for p in path.rglob("config.yaml"))  # path's own too; aborted-*/ hold none
     return sorted(runs)
 
 
@@ -53,17 +51,10 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _read_summary(run_dir: Path) -> dict:
-    try:
-        return json.loads((run_dir / "summary.json").read_text())
-    except (OSError, ValueError):
-        return {}
-
-
 def running_process(run_dir: Path, summary: dict | None = None) -> int | None:
     """The id of the live process on this machine that its summary.json says is running the run
     in `run_dir`, else None (finished, stopped, killed, or run on another machine)."""
-    summary = _read_summary(run_dir) if summary is None else summary
+    summary = read_summary(run_dir) if summary is None else summary
     if summary.get("status") != "running" or summary.get("host") != socket.gethostname():
         return None
     pid = int(summary.get("pid", -1))
@@ -74,14 +65,12 @@ def run_state(run_dir: Path, now: float | None = None) -> dict:
     """One run's standing: algo, env, seed, episodes logged and planned, env steps, the checkpoint a
     resume starts from (episode), last-10 return and cost, violations, state, and the seconds since
     its progress log last grew."""
-    import yaml
-
     now = time.time() if now is None else now
-    cfg = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
+    cfg = load_yaml(run_dir / "config.yaml")
     progress = run_dir / "progress.csv"
     cols = read_progress(progress) if progress.is_file() else {}
     summary_path = run_dir / "summary.json"
-    summary = _read_summary(run_dir)
+    summary = read_summary(run_dir)
     ret, cost = np.asarray(cols.get("return", [])), np.asarray(cols.get("cost", []))
     wall = np.asarray(cols.get("wall_s", []))
     age = now - progress.stat().st_mtime if progress.is_file() else None
