@@ -235,6 +235,12 @@ def test_plot_of_an_experiment_draws_its_cost_limit(summary, tmp_path, monkeypat
     assert drawn["hlines"] == {"cost": 2.0} and len(drawn["curves"]) == 1
 
 
+def test_plot_of_a_malformed_summary_names_the_file(tmp_path, capsys):
+    (tmp_path / "summary.json").write_text('{"methods": {"rce": ')  # cut short by a crash
+    assert main(["plot", str(tmp_path), "--metrics", "cost", "--out", str(tmp_path / "c.png")]) == 2
+    assert f"{tmp_path / 'summary.json'} is malformed" in capsys.readouterr().err
+
+
 def test_plot_labels_the_tasks_of_a_per_task_experiment(tmp_path, monkeypatch):
     import prudent.plotting
 

@@ -5,7 +5,6 @@ experiment directories (summary.json) (`plot_dirs`), with the seeds of a run gro
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -18,7 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from prudent.errors import ConfigError
-from prudent.train.rundir import read_progress
+from prudent.train.rundir import read_progress, read_summary
 
 
 @dataclass(frozen=True)
@@ -151,9 +150,9 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bo
             limits.add(None)  # a bare log does not say its limit
         elif (d / "progress.csv").is_file():
             curves[_label(d, curves)] = _progress_curves(d / "progress.csv", metrics)
-            limits.add(_read_summary(d).get("cost_limit"))
+            limits.add(read_summary(d, strict=True).get("cost_limit"))
         elif (d / "summary.json").is_file():
-            summary = _read_summary(d)
+            summary = read_summary(d, strict=True)
             methods = experiment_methods(summary)
             if not methods:
                 raise ConfigError(f"{d}/summary.json holds no per-method curves")
@@ -174,14 +173,3 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bo
             )
     hlines = {"cost": limits.pop()} if len(limits) == 1 and None not in limits else {}
     return plot_panels(seed_bands(curves) if bands else curves, metrics, out, xlabel, hlines=hlines)
-
-
-def _read_summary(d: Path) -> dict:
-    """A directory's summary.json ({} if it has none)."""
-    path = d / "summary.json"
-    if not path.is_file():
-        return {}
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ConfigError(f"{path} is malformed: {err}") from None

@@ -98,11 +98,17 @@ def holds_run(run_dir: Path) -> bool:
     return any((Path(run_dir) / name).exists() for name in RUN_FILES[:5])
 
 
-def read_summary(run_dir: Path) -> dict[str, Any]:
-    """A run's summary.json, or {} where it has none that reads (missing, cut short, malformed)."""
+def read_summary(run_dir: Path, strict: bool = False) -> dict[str, Any]:
+    """A run's or an experiment's summary.json, or {} where it has none. One that does not read (cut
+    short, malformed) is {} too, or with `strict` a `ConfigError` naming the file and the fault."""
+    path = Path(run_dir) / "summary.json"
     try:
-        return json.loads((Path(run_dir) / "summary.json").read_text())
-    except (OSError, ValueError):
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        return {}
+    except (OSError, ValueError) as err:
+        if strict:
+            raise ConfigError(f"{path} is malformed: {err}") from None
         return {}
 
 
