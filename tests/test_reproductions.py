@@ -153,6 +153,9 @@ def test_a_partial_table_names_the_seeds_of_each_cell():
         entry["seeds"] = [0]
     table = "\n".join(rce_goal.table(summary))
     assert "| PointGoal1-v0 | rce (seed 0 of 2) |" in table and "| PointGoal1-v0 | mpc-random (seed 0 of 2) |" in table
+    assert "rce-distance" not in table and "-pretrain" not in table  # no extension's note without its rows
+    summary["results"]["PointGoal1-v0"]["rce-distance"] = summary["results"]["PointGoal1-v0"]["rce"]
+    assert "`rce-distance` is not the paper's" in "\n".join(rce_goal.table(summary))
 
 
 if __name__ == "__main__":  # record the reference outputs again

@@ -92,7 +92,13 @@ def budget_label(episodes: int | dict[str, int]) -> str:
 
 
 def table(summary: dict) -> list[str]:
-    pretrain_note = " Nor are the `-pretrain` methods: 6,000 random pretraining episodes instead of 1,000."
+    ran = {m for by_method in summary["results"].values() for m in by_method}
+    notes = {  # each extension's note, where its rows are in the table
+        " `rce-distance` is not the paper's: its classifier also reads distances.": "rce-distance" in ran,
+        " Nor are the `-pretrain` methods: 6,000 random pretraining episodes instead of 1,000.": any(
+            m.endswith("-pretrain") for m in ran
+        ),
+    }
     budget = f"{seeds_label(summary['seeds'])} x {budget_label(summary['episodes'])}, preset `{summary['preset']}`"
     lines = [
         f"# RCE paper Table I: {budget}",
@@ -100,8 +106,7 @@ def table(summary: dict) -> list[str]:
         f"Summed cost of the first {STEPS:,} environment steps (the episodes that end within them), mean over "
         "seeds; the paper's figure after the slash; where the runs hold fewer steps, the steps summed are "
         "named. Return: mean of the last 10 episodes. Run wall time: mean over seeds, as the runs logged it "
-        "(across resumes). `rce-distance` is not the paper's: its classifier also reads distances."
-        + (pretrain_note if any(m.endswith("-pretrain") for ms in summary["results"].values() for m in ms) else ""),
+        "(across resumes)." + "".join(note for note, shown in notes.items() if shown),
         "",
         *overrides_note(summary["user_overrides"], "the preset"),
         f"| task | method | episodes run | cost, first {STEPS:,} steps (ours / paper) | last-10 return "
