@@ -330,6 +330,20 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
         assert main(quality) == 2 and "model-based agents" in capsys.readouterr().err
 
 
+def test_status_time_left_is_the_budget_left_at_the_recent_pace():
+    from prudent.train.status import time_left
+
+    # 20 episodes of 100 steps: 10 s each, then 30 s each over the last five (the last quarter)
+    wall = np.cumsum([10.0] * 15 + [30.0] * 5)
+    cols = {"wall_s": wall, "env_steps": 100.0 * np.arange(1, 21)}
+    assert time_left(cols, 50, None) == 30 * 30.0  # 30 episodes left at 30 s
+    assert time_left(cols, None, 10_000) == 8_000 * 0.3  # 8,000 steps left at 0.3 s a step
+    cols40 = {"wall_s": np.cumsum([10.0] * 30 + [20.0] * 10), "env_steps": 100.0 * np.arange(1, 41)}
+    assert time_left(cols40, 50, None) == 10 * 20.0  # the last quarter is ten episodes
+    assert time_left(cols, 20, None) == 0 and time_left(cols, None, None) is None
+    assert time_left({"wall_s": [5.0], "env_steps": [100.0]}, 50, None) is None
+
+
 def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_one(tmp_path, capsys):
     import os
     import socket
@@ -361,6 +375,7 @@ def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_
     assert run_state(tmp_path / "runs" / "old")["state"] == "running?"  # its last row just now
     done = run_state(tmp_path / "runs" / "done")
     assert (done["episodes"], done["planned_episodes"], done["checkpoint"], done["env_steps"]) == (4, 4, 4, 200)
+    assert done["eta_s"] is None and run_state(tmp_path / "runs" / "part")["eta_s"] == 0  # its 3 of 3 done
     assert main(["status", str(tmp_path / "runs"), "--json", str(tmp_path / "status.json")]) == 0
     out = capsys.readouterr().out
     assert all(name in out for name in names)

@@ -196,6 +196,11 @@ def _cmd_render(args: argparse.Namespace) -> None:
     console.print(f"animation: {path}")
 
 
+def _duration(seconds: float) -> str:
+    """Seconds as minutes under two hours (`45 min`), else hours (`3.2 h`)."""
+    return f"{seconds / 60:.0f} min" if seconds < 7200 else f"{seconds / 3600:.1f} h"
+
+
 def _cmd_status(args: argparse.Namespace) -> None:
     from prudent.train.status import find_runs, run_state
 
@@ -212,7 +217,7 @@ def _cmd_status(args: argparse.Namespace) -> None:
         root = next((r for r in roots if run == r or r in run.parents), None)
         return str(run if root is None or run == root else run.relative_to(root))
 
-    headers = ("done", "checkpoint", "return", "cost", "violations", "state", "idle")
+    headers = ("done", "checkpoint", "return", "cost", "violations", "state", "idle", "left")
     rows = []
     for run, s in zip(runs, states, strict=True):
         done = (f"{s['env_steps']:,}/{s['max_env_steps']:,}" if s["max_env_steps"]
@@ -221,7 +226,8 @@ def _cmd_status(args: argparse.Namespace) -> None:
                      "" if s["last10_return"] is None else _figure(s["last10_return"]),
                      "" if s["last10_cost"] is None else _figure(s["last10_cost"]), str(s["violations"]),
                      s["state"] + (f": {s['error']}" if s["error"] else ""),
-                     "" if s["idle_s"] is None else f"{s['idle_s'] / 60:.0f} min"))  # fmt: skip
+                     "" if s["idle_s"] is None else _duration(s["idle_s"]),
+                     "" if s["eta_s"] is None else _duration(s["eta_s"])))  # fmt: skip
     if console.width >= 110:
         table = Table("run (algorithm)", *headers, box=box.SIMPLE_HEAD, pad_edge=False)
         for row in rows:
@@ -233,7 +239,9 @@ def _cmd_status(args: argparse.Namespace) -> None:
             console.print("  " + ", ".join(f"{h} {v}" for h, v in zip(headers, row[1:], strict=True) if v),
                           highlight=False)  # fmt: skip
     console.print("done: episodes (env steps under a step budget); return, cost: the last 10 episodes' means; "
-                  "idle: since the last logged episode; checkpoint: the episode a resume starts from; "
+                  "idle: since the last logged episode; left: to the budget, at the pace of the run's last "
+                  "quarter of episodes (slower where it shares its cores); "
+                  "checkpoint: the episode a resume starts from; "
                   "running? / stopped?: a run that recorded no process, judged by its log's age")  # fmt: skip
     if args.json:
         from prudent.train.rundir import write_json

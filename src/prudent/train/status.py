@@ -28,6 +28,25 @@ from prudent.config import load_yaml
 from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, read_progress, read_summary
 
 STALE_EPISODES, STALE_MIN_S = 3, 600.0
+PACE_EPISODES = 5  # the time left is judged by the last quarter of the episodes, at least this many
+
+
+def time_left(cols: dict, planned_episodes: int | None, max_env_steps: int | None) -> float | None:
+    """Seconds a run needs to its budget at the pace of its last quarter of episodes (at least
+    PACE_EPISODES; long enough to take in periodic refits): wall seconds per episode, or per env
+    step under a step budget, from its progress columns. None without two logged episodes or a
+    budget."""
+    wall, steps = np.asarray(cols.get("wall_s", [])), np.asarray(cols.get("env_steps", []))
+    if len(wall) < 2:
+        return None
+    last = slice(-max(PACE_EPISODES, len(wall) // 4) - 1, None)
+    seconds = float(wall[last][-1] - wall[last][0])
+    if max_env_steps:
+        done = float(steps[last][-1] - steps[last][0])
+        return max(0.0, max_env_steps - float(steps[-1])) * seconds / done if done > 0 else None
+    if not planned_episodes:
+        return None
+    return max(0, planned_episodes - len(wall)) * seconds / (len(wall[last]) - 1)
 
 
 def find_runs(paths: Iterable[Path]) -> list[Path]:
@@ -63,8 +82,9 @@ def running_process(run_dir: Path, summary: dict | None = None) -> int | None:
 
 def run_state(run_dir: Path, now: float | None = None) -> dict:
     """One run's standing: algo, env, seed, episodes logged and planned, env steps, the checkpoint a
-    resume starts from (episode), last-10 return and cost, violations, state, and the seconds since
-    its progress log last grew."""
+    resume starts from (episode), last-10 return and cost, violations, state, the seconds since
+    its progress log last grew, and the seconds it needs to its budget at its recent pace
+    (`time_left`; None once finished)."""
     now = time.time() if now is None else now
     cfg = load_yaml(run_dir / "config.yaml")
     progress = run_dir / "progress.csv"
@@ -101,4 +121,5 @@ def run_state(run_dir: Path, now: float | None = None) -> dict:
         "state": state,
         "error": ((summary.get("error") or "").strip().splitlines() or [None])[-1] if state == "crashed" else None,
         "idle_s": age,
+        "eta_s": None if state == "finished" else time_left(cols, cfg.get("episodes"), cfg.get("max_env_steps")),
     }
