@@ -342,7 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=positive_int, default=1)
     p.set_defaults(func=_cmd_render)
 
-    p = sub.add_parser("status", help="where each run at or under some folders stands: episodes, checkpoint, state")
+    p = sub.add_parser(
+        "status", help="where each run at or under some folders stands: episodes, checkpoint, state, time left"
+    )
     p.add_argument("dirs", nargs="+", help="run directories, or folders that hold them (searched recursively)")
     p.add_argument("--json", metavar="PATH", help="also write the figures as JSON here")
     p.set_defaults(func=_cmd_status)
