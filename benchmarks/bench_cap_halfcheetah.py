@@ -23,6 +23,7 @@ import numpy as np
 from prudent import envs
 from prudent.agents import algo_spec
 from prudent.experiments.cap_halfcheetah import ENV_ID, PRESETS
+from prudent.planning.precision import cpu_info
 from prudent.train.loop import resolve_config
 
 CANDIDATES = {
@@ -91,7 +92,9 @@ def main() -> None:
         )
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"threads": args.threads, "device": args.device, "rows": rows}, indent=2))
+        args.out.write_text(
+            json.dumps({"cpu": cpu_info(), "threads": args.threads, "device": args.device, "rows": rows}, indent=2)
+        )
 
 
 if __name__ == "__main__":

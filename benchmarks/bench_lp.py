@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from prudent.envs.gridworld import GridworldConfig, draw_gridworld
+from prudent.planning.precision import cpu_info
 from prudent.tabular.evaluation import value_iteration
 from prudent.tabular.lp import solve_cmdp_lp
 
@@ -34,7 +35,7 @@ def main() -> None:
         times["value_iteration"].append(time.perf_counter() - start)
     ms = {k: 1000 * float(np.mean(v)) for k, v in times.items()}
     ms["ratio_lp_constrained_to_value_iteration"] = ms["lp_constrained"] / ms["value_iteration"]
-    print(json.dumps({"instances": args.instances, "mean_ms": ms}, indent=2))
+    print(json.dumps({"cpu": cpu_info(), "instances": args.instances, "mean_ms": ms}, indent=2))
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import torch
 from prudent import envs
 from prudent.experiments.cap_halfcheetah import ENV_ID
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
+from prudent.planning.precision import cpu_info
 
 
 def random_transitions(rows: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -72,7 +73,11 @@ def main() -> None:
         print(json.dumps(row))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"threads": args.threads, "epochs": args.epochs, "results": results}, indent=2))
+        args.out.write_text(
+            json.dumps(
+                {"cpu": cpu_info(), "threads": args.threads, "epochs": args.epochs, "results": results}, indent=2
+            )
+        )
 
 
 if __name__ == "__main__":

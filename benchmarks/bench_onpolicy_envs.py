@@ -12,6 +12,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from prudent.planning.precision import cpu_info
 from prudent.train.loop import resolve_config, train
 
 
@@ -39,7 +40,9 @@ def main() -> None:
         print(f"{args.algo} on {args.env}, {n} env(s): {rate:8.0f} env steps/s", flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"algo": args.algo, "env": args.env, "threads": args.threads, "rows": rows}))
+        args.out.write_text(
+            json.dumps({"cpu": cpu_info(), "algo": args.algo, "env": args.env, "threads": args.threads, "rows": rows})
+        )
 
 
 if __name__ == "__main__":
