@@ -26,19 +26,26 @@ VECTOR_FLAGS = ("avx2", "avx512_f", "avx512_bf16", "amx_tile", "amx_bf16")
 
 @functools.cache
 def cpu_info() -> dict:
-    """The CPU model and its vector extensions (torch's cpuinfo; best effort off x86)."""
+    """The CPU model (with its family and model number on Linux) and its vector extensions (torch's
+    cpuinfo; best effort off x86)."""
     try:
         caps = torch._C._cpu._get_cpu_capability()
     except (AttributeError, RuntimeError):  # pragma: no cover - older torch builds
         caps = {}
     name = caps.get("cpu_name") or platform.processor() or "unknown"
+    fields: dict[str, str] = {}  # the first processor's lines of /proc/cpuinfo (Linux)
     if Path("/proc/cpuinfo").is_file():
         for line in Path("/proc/cpuinfo").read_text(errors="replace").splitlines():
-            if line.startswith("model name"):
-                name = line.split(":", 1)[1].strip()
+            if not line.strip():
                 break
+            key, _, value = line.partition(":")
+            fields[key.strip()] = value.strip()
+    name = fields.get("model name", name)
     return {
         "model": name,
+        # family and model number tell apart processors a virtual machine names alike ("AMD EPYC")
+        "family": fields.get("cpu family"),
+        "model_number": fields.get("model"),
         "architecture": caps.get("architecture", platform.machine()),
         "cores": os.cpu_count(),
         "torch_capability": torch.backends.cpu.get_cpu_capability(),
