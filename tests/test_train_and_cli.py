@@ -364,14 +364,25 @@ def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_
         train(tmp_path / "runs" / name, cfg3, agent, progress=False)
         write_json(tmp_path / "runs" / name / "summary.json",
                    summary_of(name) | {"status": "running", "pid": pid, "host": host})  # fmt: skip
+    # this very process, with all a run records of it; then its id recorded by a process of another
+    # boot or by one started at another time
+    from prudent.train.status import this_process
+
+    me = this_process()
+    assert me["pid"] == os.getpid() and isinstance(me["pid_start"], int) and me["boot_id"]
+    for name, wrong in (("whole", {}), ("rebooted", {"boot_id": "an-earlier-boot"}), ("reused", {"pid_start": 1})):
+        train(tmp_path / "runs" / name, cfg3, agent, progress=False)
+        write_json(tmp_path / "runs" / name / "summary.json",
+                   summary_of(name) | {"status": "running"} | this_process() | wrong)  # fmt: skip
     # and one started before runs recorded their process: no summary while it ran, judged by its log
     train(tmp_path / "runs" / "old", cfg3, agent, progress=False)
     (tmp_path / "runs" / "old" / "summary.json").unlink()
     later = __import__("time").time() + 3600  # long after the last row
-    names = ("done", "part", "live", "killed", "away", "old")
+    names = ("done", "part", "live", "killed", "away", "whole", "rebooted", "reused", "old")
     states = {d: run_state(tmp_path / "runs" / d, now=later)["state"] for d in names}
     assert states == {"done": "finished", "part": "interrupted", "live": "running", "killed": "stopped",
-                      "away": "running? (on elsewhere)", "old": "stopped?"}  # fmt: skip
+                      "away": "running? (on elsewhere)", "whole": "running", "rebooted": "stopped", "reused": "stopped",
+                      "old": "stopped?"}  # fmt: skip
     assert run_state(tmp_path / "runs" / "old")["state"] == "running?"  # its last row just now
     done = run_state(tmp_path / "runs" / "done")
     assert (done["episodes"], done["planned_episodes"], done["checkpoint"], done["env_steps"]) == (4, 4, 4, 200)
@@ -384,6 +395,7 @@ def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_
     copy_record(tmp_path / "runs" / "live", tmp_path / "record")
     recorded = json.loads((tmp_path / "record" / "summary.json").read_text())
     assert recorded["status"] == "running" and "pid" not in recorded and "host" not in recorded
+    assert not {"pid_start", "boot_id"} & set(recorded)
     # a run that another live process on this machine is training is not resumed or overwritten beside it
     import subprocess
 

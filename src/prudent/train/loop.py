@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import threading
 import time
 import traceback
@@ -47,7 +46,7 @@ from prudent.train.rundir import (
     write_json,
     write_yaml,
 )
-from prudent.train.status import running_process
+from prudent.train.status import running_process, this_process
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "configs"  # the presets of a source checkout
 
@@ -348,8 +347,7 @@ def train(
     logger = RunLogger(run_dir, tensorboard=cfg.tensorboard)
     status, error = "running", None
     # until the run stops, its summary says it is running and in which process (`prudent status`)
-    write_json(run_dir / "summary.json", _summary(cfg, state, history, limit, status, pid=os.getpid(),
-                                                  host=socket.gethostname()))  # fmt: skip
+    write_json(run_dir / "summary.json", _summary(cfg, state, history, limit, status, **this_process()))
 
     def checkpoint() -> None:
         logger.flush()  # the events up to a checkpoint are on disk with it

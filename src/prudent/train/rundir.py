@@ -29,7 +29,7 @@ CHECKPOINTS = "checkpoints"
 LATEST, PREVIOUS = "latest.pt", "previous.pt"
 RECORD_FILES = ("config.yaml", "progress.csv", "summary.json", "pretrain.json")  # a run's text record
 RUN_FILES = (*RECORD_FILES, CHECKPOINTS, "tb")
-PROCESS_KEYS = ("pid", "host")  # a running run's summary.json: its process, on which machine
+PROCESS_KEYS = ("pid", "host", "boot_id", "pid_start")  # a running run's process (status.this_process)
 
 
 def warn(message: str) -> None:

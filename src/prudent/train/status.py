@@ -2,8 +2,9 @@
 (config.yaml, progress.csv, summary.json, checkpoints), so it works while the runs go on.
 
 A run's state:
-- `running`: its summary.json says so (a run writes that when it starts, with its process id
-  and machine) and that process is alive on this machine;
+- `running`: its summary.json says so (a run writes that when it starts, with its process id,
+  machine, the machine's boot and the process's start time) and that very process is alive on
+  this machine (not another that holds its id since a reboot or a wrap of the ids);
 - `finished`, `interrupted` (Ctrl-C or SIGTERM: it resumes from its checkpoint) or `crashed` (with
   the error's last line), as its summary.json says;
 - `stopped`: its summary.json names a process that is gone (killed, or its machine went away): it
@@ -70,14 +71,44 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _boot_id() -> str | None:
+    """This boot of the machine (Linux), else None."""
+    try:
+        return Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+    except OSError:
+        return None
+
+
+def _start_ticks(pid: int) -> int | None:
+    """When process `pid` started, in clock ticks since boot (Linux), else None."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return int(stat.rsplit(")", 1)[1].split()[19])  # field 22; the name before it may hold spaces
+
+
+def this_process() -> dict:
+    """What a run's summary.json records of the process training it: its id, machine, the
+    machine's boot and the process's start (so that an id reused after a reboot or by a later
+    process is not taken for it)."""
+    pid = os.getpid()
+    return {"pid": pid, "host": socket.gethostname(), "boot_id": _boot_id(), "pid_start": _start_ticks(pid)}
+
+
 def running_process(run_dir: Path, summary: dict | None = None) -> int | None:
     """The id of the live process on this machine that its summary.json says is running the run
-    in `run_dir`, else None (finished, stopped, killed, or run on another machine)."""
+    in `run_dir`, else None (finished, stopped, killed, run on another machine, or an id now held
+    by another process: the machine rebooted since, or the process started at another time)."""
     summary = read_summary(run_dir) if summary is None else summary
     if summary.get("status") != "running" or summary.get("host") != socket.gethostname():
         return None
     pid = int(summary.get("pid", -1))
-    return pid if pid > 0 and _alive(pid) else None
+    if pid <= 0 or not _alive(pid):
+        return None
+    if summary.get("boot_id") not in (None, _boot_id()):
+        return None
+    return None if summary.get("pid_start") not in (None, _start_ticks(pid)) else pid
 
 
 def run_state(run_dir: Path, now: float | None = None) -> dict:
