@@ -390,6 +390,12 @@ def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_
     assert main(["status", str(tmp_path / "runs"), "--json", str(tmp_path / "status.json")]) == 0
     out = capsys.readouterr().out
     assert all(name in out for name in names)
+    assert "stopped short of their budget" not in out  # every run has its 3 or 4 episodes
+    killed_cfg = tmp_path / "runs" / "killed" / "config.yaml"
+    killed_cfg.write_text(killed_cfg.read_text().replace("\nepisodes: 3\n", "\nepisodes: 6\n"))  # 3 of 6 now
+    assert main(["status", str(tmp_path / "runs")]) == 0
+    hint = "1 run(s) stopped short of their budget: continue one with `prudent train --resume"
+    assert hint in " ".join(capsys.readouterr().out.split())  # as rich wraps it, unwrapped
     assert len(json.loads((tmp_path / "status.json").read_text())["runs"]) == len(names)
     # a running run's record leaves out its process and machine
     copy_record(tmp_path / "runs" / "live", tmp_path / "record")

@@ -243,6 +243,12 @@ def _cmd_status(args: argparse.Namespace) -> None:
                   "quarter of episodes (slower where it shares its cores); "
                   "checkpoint: the episode a resume starts from; "
                   "running? / stopped?: a run that recorded no process, judged by its log's age")  # fmt: skip
+    halted = [run for run, s in zip(runs, states, strict=True)
+              if s["state"] in ("stopped", "stopped?", "interrupted") and s["eta_s"] != 0]  # fmt: skip
+    if halted:
+        console.print(f"{len(halted)} run(s) stopped short of their budget: continue one with "
+                      f"`prudent train --resume {halted[0]}` (a reproduction's runs: rerun its command)",
+                      highlight=False)  # fmt: skip
     if args.json:
         from prudent.train.rundir import write_json
 
