@@ -215,13 +215,34 @@ def test_a_truncated_checkpoint_falls_back_to_the_previous_one(reference, tmp_pa
     cfg, agent = resolve_config(algo, env, overrides=[*overrides, "episodes=4"])
     train(run_dir, cfg, agent, progress=False)
     latest = run_dir / "checkpoints" / "latest.pt"
+    from prudent.train.rundir import checkpoint_episode
+
+    assert checkpoint_episode(run_dir / "checkpoints") == 4  # from index.json
     latest.write_bytes(latest.read_bytes()[:1000])  # cut short, as by a full disk
+    assert checkpoint_episode(run_dir / "checkpoints") == 2  # the index no longer matches: loaded, previous.pt
     cfg6, _ = resolve_config(algo, env, overrides=overrides)
     summary = train(run_dir, cfg6, agent, resume=True, progress=False)
     err = capsys.readouterr().err
     assert "latest.pt is corrupt" in err and "continuing from previous.pt (episode 2)" in err
     assert summary["resumed_from"] == {"checkpoint": "previous.pt", "episode": 2}
     assert rows(run_dir) == rows(reference["tabular"])
+
+
+def test_the_checkpoint_index_gives_the_episode_without_a_load(tmp_path, monkeypatch):
+    import torch
+
+    from prudent.train import rundir
+
+    ckpt = tmp_path / "checkpoints"
+    for episode in (1, 2):
+        rundir.save_checkpoint(ckpt, {"agent": {}, "loop": {"episode": episode}})
+    monkeypatch.setattr(torch, "load", lambda *a, **k: pytest.fail("the checkpoint was loaded"))
+    assert rundir.checkpoint_episode(ckpt) == 2
+    (ckpt / "index.json").write_text('{"latest.pt": {"episode": 2, "stamp": [1, 2]}}')  # a stale stamp
+    monkeypatch.undo()
+    assert rundir.checkpoint_episode(ckpt) == 2  # loaded instead
+    (ckpt / "index.json").write_text("{not json")
+    assert rundir.checkpoint_episode(ckpt) == 2
 
 
 def test_no_usable_checkpoint_is_a_clear_error(tmp_path):

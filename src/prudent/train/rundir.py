@@ -26,7 +26,7 @@ from prudent.errors import CheckpointError, ConfigError
 LINE_END = "\n"  # every progress.csv row; keep_rows rewrites the file in text mode, which yields "\n"
 PROGRESS_COLUMNS = ["env_steps", "episode", "return", "cost", "violation", "cum_violations", "wall_s"]
 CHECKPOINTS = "checkpoints"
-LATEST, PREVIOUS = "latest.pt", "previous.pt"
+LATEST, PREVIOUS, INDEX = "latest.pt", "previous.pt", "index.json"
 RECORD_FILES = ("config.yaml", "progress.csv", "summary.json", "pretrain.json")  # a run's text record
 RUN_FILES = (*RECORD_FILES, CHECKPOINTS, "tb")
 PROCESS_KEYS = ("pid", "host", "boot_id", "pid_start")  # a running run's process (status.this_process)
@@ -136,9 +136,17 @@ def set_aside(run_dir: Path) -> Path | None:
 
 
 # ----- checkpoints ------------------------------------------------------------------------------
+def _file_stamp(path: Path) -> list[int]:
+    """(size, mtime in ns) of a file: a rename keeps both, a rewrite or a cut changes them."""
+    stat = path.stat()
+    return [stat.st_size, stat.st_mtime_ns]
+
+
 def save_checkpoint(checkpoint_dir: Path, state: dict[str, Any]) -> None:
     """torch.save `state` as `latest.pt` through a temporary file; the former latest becomes
-    `previous.pt`. A crash at any point leaves at least one complete checkpoint once one exists."""
+    `previous.pt`. A crash at any point leaves at least one complete checkpoint once one exists.
+    Then `index.json` records the latest's episode with the file's size and mtime, so that
+    `checkpoint_episode` need not load a checkpoint whose stamp still matches."""
     checkpoint_dir = Path(checkpoint_dir)
     checkpoint_dir.mkdir(parents=True, exist_ok=True)
     latest, tmp = checkpoint_dir / LATEST, checkpoint_dir / (LATEST + ".tmp")
@@ -149,6 +157,16 @@ def save_checkpoint(checkpoint_dir: Path, state: dict[str, Any]) -> None:
     if latest.exists():
         os.replace(latest, checkpoint_dir / PREVIOUS)
     os.replace(tmp, latest)
+    episode = state.get("loop", {}).get("episode")
+    write_json(checkpoint_dir / INDEX, {LATEST: {"episode": episode, "stamp": _file_stamp(latest)}})
+
+
+def _read_index(checkpoint_dir: Path) -> dict[str, Any]:
+    try:
+        index = json.loads((Path(checkpoint_dir) / INDEX).read_text())
+    except (OSError, ValueError):
+        return {}
+    return index if isinstance(index, dict) else {}
 
 
 def _read_checkpoint(path: Path) -> dict[str, Any]:
@@ -189,7 +207,14 @@ def has_checkpoint(checkpoint_dir: Path) -> bool:
 
 
 def checkpoint_episode(checkpoint_dir: Path) -> int:
-    """Episodes held by the newest usable checkpoint; 0 if there is none that reads."""
+    """Episodes held by the newest usable checkpoint; 0 if there is none that reads. Read from
+    `index.json` where it describes `latest.pt` as the file now stands (size and mtime), else by
+    loading the checkpoints."""
+    entry = _read_index(checkpoint_dir).get(LATEST)
+    latest = Path(checkpoint_dir) / LATEST
+    indexed = isinstance(entry, dict) and isinstance(entry.get("episode"), int) and latest.is_file()
+    if indexed and entry.get("stamp") == _file_stamp(latest):  # the file as indexed: not cut or rewritten since
+        return entry["episode"]
     try:
         return int(load_checkpoint(checkpoint_dir, quiet=True)[0]["loop"]["episode"])
     except CheckpointError:
