@@ -12,7 +12,6 @@ the same runs and summaries either way).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -23,7 +22,7 @@ from typing import Literal
 
 import numpy as np
 
-from prudent.config import positive_int
+from prudent.config import load_yaml, positive_int
 from prudent.errors import ConfigError
 from prudent.plotting import Curve, plot_panels
 from prudent.train.progress import progress_bar
@@ -117,11 +116,9 @@ def held_episodes(run_dir: Path) -> int:
 def _run_cost_limit(run_dir: Path) -> float:
     """The limit in a run's summary.json, or, for a run still going, its config's: the env keyword
     `cost_limit` if it sets one, else the registered id's."""
-    path = run_dir / "summary.json"
-    if path.is_file():
-        return float(json.loads(path.read_text())["cost_limit"])
-    import yaml
-
+    summary = read_summary(run_dir, strict=True)
+    if "cost_limit" in summary:
+        return float(summary["cost_limit"])
     from prudent.envs import spec
 
     if not (run_dir / "config.yaml").is_file():
@@ -129,7 +126,7 @@ def _run_cost_limit(run_dir: Path) -> float:
             f"{run_dir} has neither summary.json nor config.yaml: a run directory (or its record) needs one of "
             "them to say the cost limit its episodes were scored under"
         )
-    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    config = load_yaml(run_dir / "config.yaml")
     limit = (config.get("env_kwargs") or {}).get("cost_limit")
     return float(limit if limit is not None else spec(config["env"]).cost_limit)
 
