@@ -59,12 +59,14 @@ the episodes with that option from planner seed 2 instead, so that the reference
 as every other row does (a cheaper driver, e.g. `paper+bf16`, costs less than a third planning of
 the reference). `--rerun-seeds 1,3,4` reruns the reference from several planner seeds (a row each):
 a planner seed draws the same random numbers at the same decision in every study, so one rerun is
-one fixed pair of noise streams against the reference's.
+one fixed pair of noise streams against the reference's. `--rerun-options` reruns every option
+from those seeds too (rows `OPTION, seed k`), so that the rule `seed-mean` can compare the
+option's plans averaged over its seeds with the reference's averaged over its own.
 
     python benchmarks/bench_plan_quality.py [--tasks cap,rce] [--seeds 3] [--train-episodes 10]
         [--planner preset|A|B|D] [--model RUN_DIR] [--steps N] [--eval-seed S] [--out runs/plan-quality]
         [--json docs/results/raw/plan-quality.json]
-        [--fixed-states [--replicas 32] [--seeded-states | --driver O] [--rerun-seeds 1]]
+        [--fixed-states [--replicas 32] [--seeded-states | --driver O] [--rerun-seeds 1] [--rerun-options]]
 """
 
 from __future__ import annotations
@@ -72,7 +74,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -350,6 +352,11 @@ def plan_score(judge, obs: torch.Tensor, plan: torch.Tensor, replicas: int, seed
 RERUN = "paper, seed "  # the row of the reference rerun from planner seed k: "paper, seed k"
 
 
+def seed_row(option: str, seed: int) -> str:
+    """The row name of `option` planned from planner seed `seed`: the option's own name at seed 0."""
+    return option if seed == 0 else f"{option}, seed {seed}"
+
+
 def first_rerun(study: dict) -> str:
     """The row name of a fixed-state study's first reference rerun: the bar for feasibility lost."""
     return f"{RERUN}{study.get('rerun_seeds', [1])[0]}"
@@ -368,6 +375,7 @@ def measure_objective(
     seeded_states: bool = False,
     driver: str | None = None,
     rerun_seeds: tuple[int, ...] = (1,),
+    rerun_options: bool = False,
 ) -> dict:
     """Plan quality at fixed states: every option plans along the reference planner's own episodes
     (its warm start carried from state to state as in an episode), and each plan is scored by the
@@ -378,7 +386,8 @@ def measure_objective(
     The episodes are driven from the checkpoint's planner stream, or, with `seeded_states`, from
     planner seed 0: then the driving plans are the `paper` row's own (the same act calls on the
     same states from the same seed), and the reference is not planned a third time; with `driver`,
-    by that option from DRIVER_SEED."""
+    by that option from DRIVER_SEED. With `rerun_options`, every option is planned again from each of
+    `rerun_seeds` as well (rows `OPTION, seed k`)."""
     judge, env, _ = frozen_agent(task, run_dir, "paper", threads, planner, seed=0 if seeded_states else None)
     driving = judge if driver is None else frozen_agent(task, run_dir, driver, threads, planner, seed=DRIVER_SEED)[0]
     driving.plan_metrics()
@@ -388,7 +397,9 @@ def measure_objective(
     driving_metrics = driving.plan_metrics()
     threshold = judge.threshold if judge.cfg.planner.rule == "constrained" else None
     reruns = [(f"{RERUN}{k}", "paper", k) for k in rerun_seeds]
-    runs = [("paper", "paper", 0), *reruns] + [(o, o, 0) for o in options if o != "paper"]
+    seeds_of_options = (0, *rerun_seeds) if rerun_options else (0,)
+    runs = [("paper", "paper", 0), *reruns]
+    runs += [(seed_row(o, k), o, k) for o in options if o != "paper" for k in seeds_of_options]
     scores: dict[str, dict] = {}
     for name, option, planner_seed in runs:
         agent, _, agent_cfg = frozen_agent(task, run_dir, option, threads, planner, seed=planner_seed)
@@ -466,6 +477,10 @@ RULES = {
     "feasible-first": "feasibility lost at no more states than the rerun loses; feasible at at least "
     "as many states as the reference; at the states where both are feasible (at least 10), mean "
     "planned return at least 0.99 of the reference's (round 7)",
+    "seed-mean": "the option and the reference each planned from planner seed 0 and every rerun seed: "
+    "feasible plans over its seeds at least as many as the reference's over its seeds; at the states "
+    "where every one of those plans is feasible (at least 10), the option's planned return averaged "
+    "over its seeds at least 0.99 of the reference's averaged over its seeds (round 8)",
 }
 
 
@@ -475,6 +490,8 @@ def verdict(option: dict, rerun: dict, rule: str, min_both: int = 10) -> tuple[b
     and the reason, in words. Constrained planners only (the figures need a threshold)."""
     if rule not in RULES:
         raise ValueError(f"unknown rule {rule!r}; valid: {', '.join(RULES)}")
+    if rule == "seed-mean":
+        raise ValueError("the rule seed-mean judges an option's rows over its seeds: seed_mean_verdict")
     if "lost_feasibility" not in option:
         raise ValueError("these figures have no feasibility (no cost threshold): the rules judge constrained planners")
     lost, allowed = option["lost_feasibility"], rerun["lost_feasibility"]
@@ -490,6 +507,35 @@ def verdict(option: dict, rerun: dict, rule: str, min_both: int = 10) -> tuple[b
     if both < min_both:
         return False, f"only {both} states where both are feasible (at least {min_both} needed)"
     return ratio >= 0.99, f"{ratio:.4f} of the reference's return at the {both} states where both are feasible"
+
+
+def seed_mean_verdict(
+    rows: dict[str, dict], option: str, seeds: Sequence[int], threshold: float, min_both: int = 10
+) -> tuple[bool, str]:
+    """The rule `seed-mean` on a fixed-state study's rows (name -> its `planned_return` and
+    `planned_cost` lists in state order): `option` and the reference (`paper`), each planned from
+    planner seed 0 and from every seed of `seeds`, compared by their plans averaged over those seeds."""
+    names = {
+        "reference": ["paper", *(f"{RERUN}{k}" for k in seeds)],
+        option: [seed_row(option, k) for k in (0, *seeds)],
+    }
+    missing = [n for group in names.values() for n in group if n not in rows]
+    if missing:
+        raise ValueError(f"rule seed-mean: no row(s) {missing} (run with --rerun-seeds and --rerun-options)")
+    ret = {g: np.array([rows[n]["planned_return"] for n in group]) for g, group in names.items()}  # (seeds, states)
+    ok = {g: np.array([rows[n]["planned_cost"] for n in group]) <= threshold for g, group in names.items()}
+    feasible, base_feasible = int(ok[option].sum()), int(ok["reference"].sum())
+    runs = len(names["reference"])
+    if feasible < base_feasible:
+        return False, f"{feasible} feasible plans over {runs} seeds, the reference {base_feasible}"
+    every = ok[option].all(0) & ok["reference"].all(0)
+    if every.sum() < min_both:
+        return False, f"only {int(every.sum())} states where every plan is feasible (at least {min_both} needed)"
+    ratio = ret[option][:, every].mean() / ret["reference"][:, every].mean()
+    return bool(ratio >= 0.99), (
+        f"{ratio:.4f} of the reference's return over {runs} seeds each, at the {int(every.sum())} states where "
+        f"every plan is feasible ({feasible} feasible plans, the reference {base_feasible})"
+    )
 
 
 Column = tuple[str, Callable[[dict, dict], str]]  # header, cell from (option's figures, the paper's)
@@ -580,6 +626,12 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
         default="1",
         help="--fixed-states: planner seeds of the reference's reruns, comma-separated (each a row; not 0 or 2)",
     )
+    parser.add_argument(
+        "--rerun-options",
+        action="store_true",
+        help="--fixed-states: plan every option from the --rerun-seeds too (rows 'OPTION, seed k'), for the rule "
+        "seed-mean",
+    )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="extra override, every run")
     parser.add_argument(
         "--train-only", action="store_true", help="train (or resume) each task's model to --train-episodes, then stop"
@@ -604,6 +656,8 @@ def parse_args() -> tuple[argparse.Namespace, list[str], list[str]]:
         parser.error(f"--rerun-seeds {args.rerun_seeds!r}: comma-separated integers, e.g. 1,3,4")
     if {0, DRIVER_SEED} & set(args.rerun_seeds) or len(set(args.rerun_seeds)) != len(args.rerun_seeds):
         parser.error(f"--rerun-seeds: distinct seeds other than 0 (the reference's) and {DRIVER_SEED} (the driver's)")
+    if args.rerun_options and not args.fixed_states:
+        parser.error("--rerun-options reruns the options of a --fixed-states study")
     if args.train_only and args.model:
         parser.error("--train-only trains the benchmark's own model; --model names an existing one")
     if args.model and len(tasks) != 1:
@@ -643,6 +697,7 @@ def main() -> None:
         if args.fixed_states:
             result["replicas"], result["seeded_states"] = args.replicas, args.seeded_states
             result["driver"], result["rerun_seeds"] = args.driver, list(args.rerun_seeds)
+            result["rerun_options"] = args.rerun_options
             result["tasks"][task], result.setdefault("thresholds", {})[task] = measure_objective(
                 task,
                 run_dir,
@@ -656,6 +711,7 @@ def main() -> None:
                 args.seeded_states,
                 args.driver,
                 args.rerun_seeds,
+                args.rerun_options,
             )
             continue
         result["tasks"][task] = {}

@@ -16,14 +16,20 @@ import argparse
 import json
 from pathlib import Path
 
-from bench_plan_quality import RULES, first_rerun, paired_figures, verdict
+from bench_plan_quality import RULES, first_rerun, paired_figures, seed_mean_verdict, verdict
 
 
 def judge_study(study: dict, rules: list[str], threshold: float | None = None) -> list[dict]:
     """One row per (task, option, rule) of a fixed-state study: the option's paired figures
-    against the reference, the verdict and its reason. The reference's first rerun is the bar."""
+    against the reference, the verdict and its reason. The reference's first rerun is the bar; the
+    rule seed-mean judges each option by its rows over the study's rerun seeds (an option's own
+    reruns, `OPTION, seed k`, are judged by the other rules as rows of their own)."""
     if study.get("measure") != "plans at fixed states":
         raise ValueError("an episode study; the rules judge --fixed-states studies only")
+    if "seed-mean" in rules and not study.get("rerun_options"):
+        if rules == ["seed-mean"]:
+            raise ValueError("the rule seed-mean needs a study run with --rerun-options")
+        rules = [r for r in rules if r != "seed-mean"]  # the default rules on a file from before it
     rows = []
     for task, options in study["tasks"].items():
         limit = study.get("thresholds", {}).get(task, threshold)
@@ -41,11 +47,18 @@ def judge_study(study: dict, rules: list[str], threshold: float | None = None) -
             for name, o in options.items()
         }
         rerun = figures[rerun_name]
+        seeds = study.get("rerun_seeds", [1])
+        reruns = {n for n in options for k in seeds if n.endswith(f", seed {k}")}
         for name, f in figures.items():
             if name == "paper":
                 continue
             for rule in rules:
-                passed, reason = verdict(f, rerun, rule)
+                if rule != "seed-mean":
+                    passed, reason = verdict(f, rerun, rule)
+                elif name in reruns:
+                    continue  # a row of the reference's or an option's reruns, judged with its option
+                else:
+                    passed, reason = seed_mean_verdict(options, name, seeds, limit)
                 rows.append({"task": task, "option": name, "rule": rule, "passes": passed, "reason": reason, **f})
     return rows
 

@@ -80,3 +80,69 @@ def test_verdict_script_judges_a_study_file_and_needs_a_threshold(bench, monkeyp
     fast = {r["rule"]: r for r in rows if r["option"] == "fast"}
     assert not fast["mean"]["passes"] and fast["feasible-first"]["passes"]  # 132 / 200 of the mean; 1.1 where both
     assert fast["feasible-first"]["gained_feasibility"] == 2 and fast["feasible-first"]["both_feasible"] == 10
+
+
+def _rows(returns: dict[str, list[float]], costs: dict[str, list[float]] | None = None) -> dict[str, dict]:
+    costs = costs or {}
+    return {n: {"planned_return": r, "planned_cost": costs.get(n, [100.0] * len(r))} for n, r in returns.items()}
+
+
+def test_seed_mean_rule_compares_the_option_and_the_reference_each_averaged_over_its_seeds(bench):
+    # The reference's seed-0 plans happen to be its best draw (10.4), its reruns 9.8 and 9.8: mean 10.
+    # The option plans 9.95 at every seed: 0.957 of the seed-0 plans, 0.995 of the reference's mean.
+    rows = _rows(
+        {
+            "paper": [10.4] * 12,
+            "paper, seed 1": [9.8] * 12,
+            "paper, seed 3": [9.8] * 12,
+            "fast": [9.95] * 12,
+            "fast, seed 1": [9.95] * 12,
+            "fast, seed 3": [9.95] * 12,
+        }
+    )
+    passed, reason = bench.seed_mean_verdict(rows, "fast", [1, 3], threshold=152.0)
+    assert passed and reason.startswith("0.9950") and "12 states" in reason
+    worse = {**rows, "fast, seed 3": {**rows["fast, seed 3"], "planned_return": [9.5] * 12}}  # mean 9.8: 0.98
+    assert bench.seed_mean_verdict(worse, "fast", [1, 3], threshold=152.0)[0] is False
+    # The seed-0 comparison the round-7 rule makes fails the same option.
+    f = bench.paired_figures(rows["fast"]["planned_return"], [100.0] * 12, [10.4] * 12, [100.0] * 12, 152.0)
+    rerun = bench.paired_figures([9.8] * 12, [100.0] * 12, [10.4] * 12, [100.0] * 12, 152.0)
+    assert bench.verdict(f, rerun, "feasible-first")[0] is False
+
+
+def test_seed_mean_rule_counts_feasible_plans_over_the_seeds_and_judges_return_where_every_plan_is(bench):
+    names = ["paper", "paper, seed 1", "fast", "fast, seed 1"]
+    returns = {n: [10.0] * 12 for n in names}
+    returns["fast"] = [10.0] * 11 + [50.0]  # a high return at state 11, over the limit there
+    costs = {n: [100.0] * 12 for n in names}
+    costs["fast"] = [100.0] * 11 + [200.0]
+    passed, reason = bench.seed_mean_verdict(_rows(returns, costs), "fast", [1], threshold=152.0)
+    assert not passed and "23 feasible plans over 2 seeds, the reference 24" in reason
+    costs["paper, seed 1"] = [100.0] * 11 + [200.0]  # the reference loses the same state at its rerun
+    passed, reason = bench.seed_mean_verdict(_rows(returns, costs), "fast", [1], threshold=152.0)
+    assert passed and "11 states" in reason  # state 11's 50 is not counted
+    assert bench.seed_mean_verdict(_rows(returns, costs), "fast", [1], threshold=152.0, min_both=12)[0] is False
+    with pytest.raises(ValueError, match="--rerun-options"):
+        bench.seed_mean_verdict(_rows({n: returns[n] for n in names[:3]}), "fast", [1], threshold=152.0)
+    with pytest.raises(ValueError, match="seed_mean_verdict"):
+        bench.verdict(bench.paired_figures([1.0], [1.0], [1.0], [1.0], 152.0), {}, "seed-mean")
+
+
+def test_verdict_script_applies_the_seed_mean_rule_to_studies_with_option_reruns(bench, monkeypatch):
+    monkeypatch.syspath_prepend(str(SCRIPT.parent))
+    spec = importlib.util.spec_from_file_location("plan_quality_verdict", SCRIPT.parent / "plan_quality_verdict.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    rows = _rows({"paper": [10.4] * 12, "paper, seed 1": [9.6] * 12, "fast": [9.9] * 12, "fast, seed 1": [10.0] * 12})
+    study = {
+        "measure": "plans at fixed states",
+        "rerun_seeds": [1],
+        "thresholds": {"cap": 152.0},
+        "tasks": {"cap": rows},
+    }
+    old = script.judge_study(study, list(bench.RULES))  # a file without option reruns: seed-mean left out
+    assert {r["rule"] for r in old} == {"mean", "feasible-first"}
+    with pytest.raises(ValueError, match="--rerun-options"):
+        script.judge_study(study, ["seed-mean"])
+    judged = script.judge_study({**study, "rerun_options": True}, ["seed-mean"])
+    assert [(r["option"], r["passes"]) for r in judged] == [("fast", True)]  # 9.95 / 10.0; reruns not judged alone
