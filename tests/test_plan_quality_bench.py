@@ -17,6 +17,16 @@ def bench():
     return module
 
 
+@pytest.fixture
+def script(monkeypatch):
+    """benchmarks/plan_quality_verdict.py, which imports the benchmark by its name."""
+    monkeypatch.syspath_prepend(str(SCRIPT.parent))
+    spec = importlib.util.spec_from_file_location("plan_quality_verdict", SCRIPT.parent / "plan_quality_verdict.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_paired_figures_count_feasibility_lost_and_gained_and_compare_where_both_are_feasible(bench):
     # Four states, threshold 152: the reference is feasible at states 0 and 2, the option at 0 and 1.
     base_ret, base_cost = [10.0, 50.0, 10.0, 50.0], [100.0, 200.0, 100.0, 200.0]
@@ -63,11 +73,7 @@ def test_verdict_fails_on_feasibility_lost_or_net_loss_and_on_return_where_both_
         bench.verdict(worse, rerun, "median")
 
 
-def test_verdict_script_judges_a_study_file_and_needs_a_threshold(bench, monkeypatch):
-    monkeypatch.syspath_prepend(str(SCRIPT.parent))
-    spec = importlib.util.spec_from_file_location("plan_quality_verdict", SCRIPT.parent / "plan_quality_verdict.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+def test_verdict_script_judges_a_study_file_and_needs_a_threshold(bench, script):
     plans = {
         "paper": {"planned_return": [10.0] * 10 + [50.0] * 2, "planned_cost": [100.0] * 10 + [200.0] * 2},
         "paper, seed 1": {"planned_return": [10.0] * 12, "planned_cost": [100.0] * 12},
@@ -128,11 +134,7 @@ def test_seed_mean_rule_counts_feasible_plans_over_the_seeds_and_judges_return_w
         bench.verdict(bench.paired_figures([1.0], [1.0], [1.0], [1.0], 152.0), {}, "seed-mean")
 
 
-def test_verdict_script_applies_the_seed_mean_rule_to_studies_with_option_reruns(bench, monkeypatch):
-    monkeypatch.syspath_prepend(str(SCRIPT.parent))
-    spec = importlib.util.spec_from_file_location("plan_quality_verdict", SCRIPT.parent / "plan_quality_verdict.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+def test_verdict_script_applies_the_seed_mean_rule_to_studies_with_option_reruns(bench, script):
     rows = _rows({"paper": [10.4] * 12, "paper, seed 1": [9.6] * 12, "fast": [9.9] * 12, "fast, seed 1": [10.0] * 12})
     study = {
         "measure": "plans at fixed states",
