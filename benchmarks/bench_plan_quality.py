@@ -349,17 +349,18 @@ def plan_score(judge, obs: torch.Tensor, plan: torch.Tensor, replicas: int, seed
     return float(returns.mean()), float(costs.mean())
 
 
-RERUN = "paper, seed "  # the row of the reference rerun from planner seed k: "paper, seed k"
+RERUN = "paper, seed "  # the start of every row of the reference's reruns: "paper, seed k"
 
 
 def seed_row(option: str, seed: int) -> str:
-    """The row name of `option` planned from planner seed `seed`: the option's own name at seed 0."""
+    """The row name of `option` planned from planner seed `seed`: the option's own name at seed 0,
+    e.g. "paper, seed 1" for the reference's rerun from seed 1."""
     return option if seed == 0 else f"{option}, seed {seed}"
 
 
 def first_rerun(study: dict) -> str:
     """The row name of a fixed-state study's first reference rerun: the bar for feasibility lost."""
-    return f"{RERUN}{study.get('rerun_seeds', [1])[0]}"
+    return seed_row("paper", study.get("rerun_seeds", [1])[0])
 
 
 def measure_objective(
@@ -396,7 +397,7 @@ def measure_objective(
     states = sum(len(path) for path in paths)
     driving_metrics = driving.plan_metrics()
     threshold = judge.threshold if judge.cfg.planner.rule == "constrained" else None
-    reruns = [(f"{RERUN}{k}", "paper", k) for k in rerun_seeds]
+    reruns = [(seed_row("paper", k), "paper", k) for k in rerun_seeds]
     seeds_of_options = (0, *rerun_seeds) if rerun_options else (0,)
     runs = [("paper", "paper", 0), *reruns]
     runs += [(seed_row(o, k), o, k) for o in options if o != "paper" for k in seeds_of_options]
@@ -516,8 +517,7 @@ def seed_mean_verdict(
     `planned_cost` lists in state order): `option` and the reference (`paper`), each planned from
     planner seed 0 and from every seed of `seeds`, compared by their plans averaged over those seeds."""
     names = {
-        "reference": ["paper", *(f"{RERUN}{k}" for k in seeds)],
-        option: [seed_row(option, k) for k in (0, *seeds)],
+        group: [seed_row(row, k) for k in (0, *seeds)] for group, row in (("reference", "paper"), (option, option))
     }
     missing = [n for group in names.values() for n in group if n not in rows]
     if missing:
