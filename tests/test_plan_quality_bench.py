@@ -1,30 +1,19 @@
 """The plan-quality benchmark's paired figures (benchmarks/bench_plan_quality.py) on hand-made plans."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_plan_quality.py"
+
+@pytest.fixture(scope="module")
+def bench(benchmark_script):
+    return benchmark_script("bench_plan_quality")
 
 
 @pytest.fixture(scope="module")
-def bench():
-    spec = importlib.util.spec_from_file_location("bench_plan_quality", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.fixture
-def script(monkeypatch):
+def script(benchmark_script):
     """benchmarks/plan_quality_verdict.py, which imports the benchmark by its name."""
-    monkeypatch.syspath_prepend(str(SCRIPT.parent))
-    spec = importlib.util.spec_from_file_location("plan_quality_verdict", SCRIPT.parent / "plan_quality_verdict.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_script("plan_quality_verdict")
 
 
 def test_paired_figures_count_feasibility_lost_and_gained_and_compare_where_both_are_feasible(bench):

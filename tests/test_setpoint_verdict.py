@@ -1,19 +1,11 @@
 """The setpoint rule's selection (benchmarks/setpoint_verdict.py) on hand-made episode costs."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "setpoint_verdict.py"
 
 
 @pytest.fixture(scope="module")
-def verdict():
-    spec = importlib.util.spec_from_file_location("setpoint_verdict", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def verdict(benchmark_script):
+    return benchmark_script("setpoint_verdict")
 
 
 def costs(violations: int, last10: float, episodes: int = 100) -> dict[str, list[float]]:
