@@ -62,7 +62,9 @@ def _margin(run_dir: Path) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("runs", nargs="+", type=Path, help="run directories (or progress.csv files' folders)")
+    parser.add_argument(
+        "runs", nargs="+", type=Path, help="tuning run directories, each with its config.yaml and progress.csv"
+    )
     parser.add_argument("--limit", type=float, default=152.0, help="the cost limit (default 152)")
     args = parser.parse_args(argv)
     try:
