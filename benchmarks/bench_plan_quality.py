@@ -455,7 +455,7 @@ def paired_figures(
         "states": len(ret),
         "return": float(ret.mean()),
         "return_diff": float(diff.mean()),
-        "return_diff_se": float(diff.std(ddof=1) / np.sqrt(len(diff))),
+        "return_diff_se": float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else float("nan"),
         "return_vs_paper": float(ret.mean() / base_ret.mean()),
         "cost": float(cost.mean()),
     }
