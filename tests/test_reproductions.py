@@ -158,6 +158,44 @@ def test_a_partial_table_names_the_seeds_of_each_cell():
     assert "`rce-distance` is not the paper's" in "\n".join(rce_goal.table(summary))
 
 
+def test_records_stand_in_for_runs_a_new_machine_lacks_and_are_copied_as_each_run_ends(tmp_path, monkeypatch):
+    import shutil
+
+    from prudent.experiments import mpc_toy, sweep
+
+    records = tmp_path / "records"
+    argv = ["--seeds", "2", "--episodes", "2", "--workers", "1", "--algos", "pets", *SHORT_TOY, *TINY_MPC]
+    argv += ["--records", str(records)]
+    first = mpc_toy.REPRODUCTION.reproduce([*argv, "--out", str(tmp_path / "a")])
+    assert sorted(p.parent.name for p in records.rglob("summary.json")) == ["pets-s0", "pets-s1"]
+    trained = []
+    monkeypatch.setattr(sweep, "train_job", lambda job: trained.append(job) or job[4])
+    shutil.rmtree(tmp_path / "a" / "runs")  # a new machine: the records alone came with the checkout
+    again = mpc_toy.REPRODUCTION.reproduce([*argv, "--out", str(tmp_path / "a")])
+    assert trained == [] and _masked(again["results"]) == _masked(first["results"])  # measured from the records
+    job = ("ToyPointHazard-v0", "pets", 0, 2, tmp_path / "a" / "runs" / "pets-s0", [])
+    assert sweep.job_done(job, records / "pets-s0") and not sweep.job_done(job)
+    assert not sweep.job_done((*job[:3], 3, *job[4:]), records / "pets-s0")  # 2 episodes do not hold a budget of 3
+
+
+def test_a_runs_record_is_copied_when_it_ends_before_a_later_run_fails(tmp_path, monkeypatch):
+    from prudent.experiments import mpc_toy, sweep
+
+    real = sweep.train_job
+
+    def second_fails(job):
+        if job[2] == 1:
+            raise RuntimeError("a crash in the second run")
+        return real(job)
+
+    monkeypatch.setattr(sweep, "train_job", second_fails)
+    records = tmp_path / "records"
+    argv = ["--seeds", "2", "--episodes", "1", "--workers", "1", "--algos", "pets", *SHORT_TOY, *TINY_MPC]
+    with pytest.raises(RuntimeError, match="second run"):
+        mpc_toy.REPRODUCTION.reproduce([*argv, "--records", str(records), "--out", str(tmp_path / "a")])
+    assert (records / "pets-s0" / "progress.csv").is_file() and not (records / "pets-s1").exists()
+
+
 if __name__ == "__main__":  # record the reference outputs again
     import shutil
     import tempfile

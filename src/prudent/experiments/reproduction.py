@@ -24,13 +24,16 @@ them, e.g. rce-goal's), `--first-episodes N` (measure every run at its first N e
 different lengths compared at one budget, e.g. an ablation beside longer runs) and
 `--first-steps N` (the same cut by real env steps: each run up to the episode that reaches N, as
 `max_env_steps` ends a run; for tasks whose episodes end early) and `--records DIR` (copy each
-measured run's text record, without its checkpoints, to DIR: a folder small enough to commit, from
-which `--summary-only --records DIR --from-records` rebuilds the summary, table and figures).
+measured run's text record, without its checkpoints, to DIR as each run ends: a folder small
+enough to commit, from which `--summary-only --records DIR --from-records` rebuilds the summary,
+table and figures; a run whose record there is finished is not run again where its run folder is
+missing, e.g. on a new machine, and its record is measured in its place).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,6 +49,7 @@ from prudent.experiments.sweep import (
     backend_from_args,
     check_choices,
     curve_stats,
+    job_done,
     mean_plan_seconds,
     plot_curves,
     run_jobs,
@@ -196,7 +200,9 @@ class Reproduction:
                                  "(the table names them), leaving out the runs not started")  # fmt: skip
         parser.add_argument("--records", type=Path, metavar="DIR",
                             help="also copy each measured run's text record (" + ", ".join(RECORD_FILES)
-                                 + " where present; no checkpoints) to DIR/[TASK/]METHOD-sSEED")  # fmt: skip
+                                 + " where present; no checkpoints) to DIR/[TASK/]METHOD-sSEED as it ends; "
+                                   "a run whose record there is finished is not run again: its record "
+                                   "is measured")  # fmt: skip
         parser.add_argument("--from-records", action="store_true",
                             help="with --summary-only and --records DIR: the table of the records in DIR, not of "
                                  "the runs under --out")  # fmt: skip
@@ -310,15 +316,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     ]
     if args.partial and not args.summary_only:
         raise ConfigError("--partial summarises runs as they stand: use it with --summary-only")
-    missing: list[Path] = []
-    if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
-        missing = [job[4] for job in jobs if not holds_episodes(job[4])]
-        if len(missing) == len(jobs) or (missing and not args.partial):
-            hint = "" if args.partial else " (--partial: summarise the runs that have)"
-            raise ConfigError(f"--summary-only: {len(missing)} run(s) hold no episodes yet, e.g. {missing[0]}{hint}")
-        wall = 0.0
-    else:
-        wall = run_jobs(jobs, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args))
+    wall, missing, recorded = _run_or_summarise(rep, args, jobs, records, runs)
     cut = Cut(args.first_episodes, args.first_steps)
     landed = {  # the seeds each (task, method) is measured over: all of them, but for --partial
         (task, m): [s for s in seeds if run_dir(rep, runs, tasks, task, m, s) not in missing]
@@ -328,7 +326,9 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     results = {
         task: {
             m: {
-                **_measure(rep, [run_dir(rep, runs, tasks, task, m, s) for s in landed[task, m]], m, task, cut),
+                **_measure(
+                    rep, [_where(rep, runs, tasks, task, m, s, recorded) for s in landed[task, m]], m, task, cut
+                ),
                 **({"seeds": landed[task, m]} if args.partial else {}),
             }
             for m in methods
@@ -339,7 +339,8 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     jobs = [job for job in jobs if job[4] not in missing]
     if records is not None and not args.from_records:
         for job in jobs:
-            copy_record(job[4], records / job[4].relative_to(runs))
+            if job[4] not in recorded:
+                copy_record(job[4], records / job[4].relative_to(runs))
     summary = {
         "experiment": rep.id,
         "x_label": rep.x_axis.replace("_", " "),
@@ -358,7 +359,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         **({"partial": True} if args.partial else {}),
         "workers": args.workers,
         "wall_s": wall,
-        "cost_limit": _cost_limit([job[4] for job in jobs], tasks),
+        "cost_limit": _cost_limit([recorded.get(job[4], job[4]) for job in jobs], tasks),
         "results": results,
     }
     out.mkdir(parents=True, exist_ok=True)
@@ -371,6 +372,47 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         name = f"curves-{task}.png" if _per_task(rep, tasks) else "curves.png"
         plot_curves(by_method, rep.curves, out / name, limit, rep.x_axis)
     return summary
+
+
+def _run_or_summarise(
+    rep: Reproduction, args: argparse.Namespace, jobs: Sequence[tuple], records: Path | None, runs: Path
+) -> tuple[float, list[Path], dict[Path, Path]]:
+    """Run the jobs (but those whose finished record stands in for them), copying each run's
+    record as it ends, or with --summary-only check what holds episodes. Returns the wall time,
+    the run folders with no episodes (--summary-only --partial) and {run folder: its record} for
+    the runs measured from their records."""
+    if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
+        missing = [job[4] for job in jobs if not holds_episodes(job[4])]
+        if len(missing) == len(jobs) or (missing and not args.partial):
+            hint = "" if args.partial else " (--partial: summarise the runs that have)"
+            raise ConfigError(f"--summary-only: {len(missing)} run(s) hold no episodes yet, e.g. {missing[0]}{hint}")
+        return 0.0, missing, {}
+    recorded = _finished_records(jobs, records, runs) if records is not None else {}
+    on_done = None if records is None else (lambda d: copy_record(d, records / d.relative_to(runs)))
+    to_run = [job for job in jobs if job[4] not in recorded]
+    wall = run_jobs(to_run, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args), on_done)
+    return wall, [], recorded
+
+
+def _finished_records(jobs: Sequence[tuple], records: Path, runs: Path) -> dict[Path, Path]:
+    """The jobs whose run is not done here but whose record in `records` is: run directory ->
+    record (each named on stderr), so that a reproduction continued on another machine, from the
+    records alone, does not run them again."""
+    found = {}
+    for job in jobs:
+        record = records / job[4].relative_to(runs)
+        if not job_done(job) and job_done(job, record):
+            found[job[4]] = record
+            print(f"{job[4]}: finished in its record {record}; not run again", file=sys.stderr)
+    return found
+
+
+def _where(
+    rep: Reproduction, runs: Path, tasks: Sequence[str], task: str, m: str, seed: int, recorded: Mapping[Path, Path]
+) -> Path:
+    """The folder a run is measured from: its run directory, or its record where that stands in for it."""
+    path = run_dir(rep, runs, tasks, task, m, seed)
+    return recorded.get(path, path)
 
 
 def _records_folder(args: argparse.Namespace, out: Path) -> Path | None:

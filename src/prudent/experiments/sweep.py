@@ -78,18 +78,32 @@ def overrides_note(user_overrides: Sequence[str], beyond: str) -> list[str]:
     return [f"Overrides beyond {beyond}, every run: `{' '.join(user_overrides)}`.", ""]
 
 
-def train_job(job: Job) -> Path:
-    """Run (or resume) one job; returns its run directory. A run that already holds at least
-    `episodes` episodes, or finished on its step budget (`max_env_steps` in the overrides), is left
-    as it is (its config, checkpoint and summary untouched)."""
-    from prudent.train.loop import budget_spent, resolve_config, train
+def job_done(job: Job, where: Path | None = None) -> bool:
+    """Whether the run of `job` at `where` (its run directory unless given: e.g. its record) holds
+    the job's budget: at least its `episodes` episodes, or a finished run's env steps that spend
+    its step budget (`max_env_steps` in the overrides)."""
+    from prudent.train.loop import budget_spent, resolve_config
 
     env_id, algo, seed, episodes, run_dir, overrides = job
-    if held_episodes(run_dir) >= episodes:
+    where = run_dir if where is None else where
+    if held_episodes(where) >= episodes:
+        return True
+    steps = finished_env_steps(where)
+    if not steps:
+        return False
+    cfg, _ = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
+    return budget_spent(cfg, steps)
+
+
+def train_job(job: Job) -> Path:
+    """Run (or resume) one job; returns its run directory. A run that already holds its budget
+    (`job_done`) is left as it is (its config, checkpoint and summary untouched)."""
+    from prudent.train.loop import resolve_config, train
+
+    env_id, algo, seed, episodes, run_dir, overrides = job
+    if job_done(job):
         return run_dir
     cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
-    if budget_spent(cfg, finished_env_steps(run_dir)):
-        return run_dir
     train(run_dir, cfg, agent, resume=holds_run(run_dir), progress=False)
     return run_dir
 
@@ -148,27 +162,38 @@ class Backend:
 
 
 def run_jobs(
-    jobs: Sequence[Job], workers: int, description: str, progress: bool = True, backend: Backend = Backend()
+    jobs: Sequence[Job],
+    workers: int,
+    description: str,
+    progress: bool = True,
+    backend: Backend = Backend(),
+    on_done: Callable[[Path], None] | None = None,
 ) -> float:
     """All jobs, in `workers` spawned processes (1: in this process) or as Ray tasks, with a
     progress bar; returns the wall time in seconds. Either way each job is `train_job`: a
-    finished run is kept, an interrupted one resumed."""
+    finished run is kept, an interrupted one resumed. `on_done(run_dir)` is called in this
+    process as each job ends, before the others have (e.g. to copy its record at once)."""
     start = time.perf_counter()
+
+    def done(run_dir: Path) -> None:
+        if on_done is not None:
+            on_done(run_dir)
+        advance()
+
     with progress_bar(description, len(jobs), enabled=progress) as advance:
         if backend.name == "ray":
-            _run_on_ray(jobs, backend, advance)
+            _run_on_ray(jobs, backend, done)
         elif workers == 1:
             for job in jobs:
-                train_job(job)
-                advance()
+                done(train_job(job))
         else:
             with get_context("spawn").Pool(workers) as pool:
-                for _ in pool.imap_unordered(train_job, jobs):
-                    advance()
+                for run_dir in pool.imap_unordered(train_job, jobs):
+                    done(run_dir)
     return time.perf_counter() - start
 
 
-def _run_on_ray(jobs: Sequence[Job], backend: Backend, advance: Callable[..., None]) -> None:
+def _run_on_ray(jobs: Sequence[Job], backend: Backend, done: Callable[[Path], None]) -> None:
     """Each job a Ray task with its own CPU and GPU reservation; joins the cluster at
     `backend.address` (or starts a local one) unless Ray is already initialised."""
     try:
@@ -180,9 +205,8 @@ def _run_on_ray(jobs: Sequence[Job], backend: Backend, advance: Callable[..., No
     task = ray.remote(num_cpus=backend.cpus, num_gpus=backend.gpus)(train_job)
     pending = [task.remote(job) for job in jobs]
     while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        ray.get(done)  # a failed run raises here, with its error
-        advance()
+        ready, pending = ray.wait(pending, num_returns=1)
+        done(ray.get(ready[0]))  # a failed run raises here, with its error
 
 
 def backend_from_args(args: argparse.Namespace) -> Backend:
