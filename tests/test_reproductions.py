@@ -173,6 +173,9 @@ def test_records_stand_in_for_runs_a_new_machine_lacks_and_are_copied_as_each_ru
     shutil.rmtree(tmp_path / "a" / "runs")  # a new machine: the records alone came with the checkout
     again = mpc_toy.REPRODUCTION.reproduce([*argv, "--out", str(tmp_path / "a")])
     assert trained == [] and _masked(again["results"]) == _masked(first["results"])  # measured from the records
+    other = [*argv, "--set", "agent.planner.samples=30", "--out", str(tmp_path / "a")]
+    with pytest.raises(ValueError, match=r"other settings .*agent\.planner\.samples: 24 there, 30 here"):
+        mpc_toy.REPRODUCTION.reproduce(other)  # a record of other settings is not measured as this run
     job = ("ToyPointHazard-v0", "pets", 0, 2, tmp_path / "a" / "runs" / "pets-s0", [])
     assert sweep.job_done(job, records / "pets-s0") and not sweep.job_done(job)
     assert not sweep.job_done((*job[:3], 3, *job[4:]), records / "pets-s0")  # 2 episodes do not hold a budget of 3

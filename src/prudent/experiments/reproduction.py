@@ -55,6 +55,7 @@ from prudent.experiments.sweep import (
     run_jobs,
     runs_cost_limits,
     seed_list,
+    settings_differences,
     sweep_overrides,
 )
 from prudent.train.rundir import RECORD_FILES, copy_record, read_progress, write_atomic, write_json
@@ -402,6 +403,12 @@ def _finished_records(jobs: Sequence[tuple], records: Path, runs: Path) -> dict[
     for job in jobs:
         record = records / job[4].relative_to(runs)
         if not job_done(job) and job_done(job, record):
+            if differences := settings_differences(job, record):
+                raise ConfigError(
+                    f"--records: the record {record} was made with other settings than this command's run "
+                    f"({'; '.join(differences[:3])}{'; ...' if len(differences) > 3 else ''}); "
+                    "give another --records folder, or move that record away to run it again"
+                )
             found[job[4]] = record
             print(f"{job[4]}: finished in its record {record}; not run again", file=sys.stderr)
     return found

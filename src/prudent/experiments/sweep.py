@@ -18,11 +18,11 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
-from prudent.config import load_yaml, positive_int
+from prudent.config import load_yaml, positive_int, to_dict
 from prudent.errors import ConfigError
 from prudent.plotting import Curve, plot_panels
 from prudent.train.progress import progress_bar
@@ -93,6 +93,26 @@ def job_done(job: Job, where: Path | None = None) -> bool:
         return False
     cfg, _ = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
     return budget_spent(cfg, steps)
+
+
+def settings_differences(job: Job, where: Path) -> list[str]:
+    """The settings (dotted keys, with both values) in which the run at `where` (its config.yaml)
+    differs from what `job` would run, its episodes aside: [] where it is the job's run."""
+    from prudent.train.loop import load_run_config, resolve_config
+
+    env_id, algo, seed, episodes, _, overrides = job
+    cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
+    held_cfg, held_agent = load_run_config(where)
+    wanted = {**to_dict(cfg), "agent": to_dict(agent), "episodes": None}
+    held = {**to_dict(held_cfg), "agent": to_dict(held_agent), "episodes": None}
+    return _differences(held, wanted)
+
+
+def _differences(held: Any, wanted: Any, key: str = "") -> list[str]:
+    if isinstance(held, dict) and isinstance(wanted, dict):
+        keys = sorted(set(held) | set(wanted))
+        return [d for k in keys for d in _differences(held.get(k), wanted.get(k), f"{key}.{k}" if key else k)]
+    return [] if held == wanted else [f"{key}: {held!r} there, {wanted!r} here"]
 
 
 def train_job(job: Job) -> Path:
