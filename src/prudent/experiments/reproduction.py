@@ -341,7 +341,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
     if records is not None and not args.from_records:
         for job in jobs:
             if job[4] not in recorded:
-                copy_record(job[4], records / job[4].relative_to(runs))
+                copy_record(job[4], _record_of(job[4], records, runs))
     summary = {
         "experiment": rep.id,
         "x_label": rep.x_axis.replace("_", " "),
@@ -389,7 +389,7 @@ def _run_or_summarise(
             raise ConfigError(f"--summary-only: {len(missing)} run(s) hold no episodes yet, e.g. {missing[0]}{hint}")
         return 0.0, missing, {}
     recorded = _finished_records(jobs, records, runs) if records is not None else {}
-    on_done = None if records is None else (lambda d: copy_record(d, records / d.relative_to(runs)))
+    on_done = None if records is None else (lambda d: copy_record(d, _record_of(d, records, runs)))
     to_run = [job for job in jobs if job[4] not in recorded]
     wall = run_jobs(to_run, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args), on_done)
     return wall, [], recorded
@@ -401,7 +401,7 @@ def _finished_records(jobs: Sequence[tuple], records: Path, runs: Path) -> dict[
     records alone, does not run them again."""
     found = {}
     for job in jobs:
-        record = records / job[4].relative_to(runs)
+        record = _record_of(job[4], records, runs)
         if not job_done(job) and job_done(job, record):
             if differences := settings_differences(job, record):
                 raise ConfigError(
@@ -412,6 +412,11 @@ def _finished_records(jobs: Sequence[tuple], records: Path, runs: Path) -> dict[
             found[job[4]] = record
             print(f"{job[4]}: finished in its record {record}; not run again", file=sys.stderr)
     return found
+
+
+def _record_of(run: Path, records: Path, runs: Path) -> Path:
+    """Where the record of the run folder `run` (under `runs`) lives in `records`."""
+    return records / run.relative_to(runs)
 
 
 def _where(
