@@ -1,0 +1,77 @@
+"""The facts of finished Table I cells (RCE paper), from their records: what rce-goal.md states per cell.
+
+For each record folder (config.yaml, progress.csv, summary.json as `prudent reproduce rce-goal
+--records` copies them): the summed cost of the episodes that end within the first 10,000 env
+steps (Table I's measure: 100 Point episodes, 133 Car episodes), the episodes over the cost limit
+among them, the mean return of the run's last 10 episodes, the cost in ten blocks of consecutive
+episodes (np.array_split: 133 Car episodes make three blocks of 14 and seven of 13), the largest
+predicted cost of the planner's elites at any logged episode (0 where the planner believes every
+plan safe), and the run's wall time.
+
+    python benchmarks/rce_cell_facts.py docs/results/rce-goal/records/PointGoal1-v0/{rce,mpc-cem}-s0 [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from prudent.train.rundir import read_progress
+
+STEPS, LAST, BLOCKS = 10_000, 10, 10
+
+
+def cell_facts(record: Path, steps: int = STEPS, blocks: int = BLOCKS) -> dict:
+    """One record's facts (see the module docstring); FileNotFoundError where it has no progress.csv."""
+    progress = read_progress(record / "progress.csv")
+    if not progress:
+        raise ValueError(f"{record / 'progress.csv'}: no episodes logged")
+    summary = json.loads((record / "summary.json").read_text()) if (record / "summary.json").exists() else {}
+    env_steps = np.asarray(progress["env_steps"])
+    cost = np.asarray(progress["cost"])
+    n = int(np.searchsorted(env_steps, steps, side="right"))  # episodes that end within `steps`
+    elite = np.asarray(progress.get("elite_cost", [math.nan]))
+    limit = float(summary.get("cost_limit", 10.0))
+    return {
+        "record": str(record),
+        "status": summary.get("status", "unknown"),
+        "episodes_run": len(cost),
+        "episodes_summed": n,
+        "steps_summed": int(env_steps[n - 1]) if n else 0,
+        "summed_cost": float(cost[:n].sum()),
+        "violations": int((cost[:n] > limit).sum()),
+        "last10_return": float(np.mean(progress["return"][-LAST:])),
+        "block_costs": [float(b.sum()) for b in np.array_split(cost[:n], min(blocks, n)) if b.size],
+        "elite_cost_max": float(np.nanmax(elite)) if np.isfinite(elite).any() else None,
+        "wall_s": float(summary.get("wall_s", progress["wall_s"][-1])),
+    }
+
+
+def line(f: dict) -> str:
+    """One markdown line of a cell's facts."""
+    blocks = ", ".join(f"{c:g}" for c in f["block_costs"])
+    elite = "not logged" if f["elite_cost_max"] is None else f"{f['elite_cost_max']:.3g}"
+    return (
+        f"{f['record']} ({f['status']}, {f['episodes_run']} episodes): **{f['summed_cost']:g} summed cost** over "
+        f"{f['episodes_summed']} episodes ({f['steps_summed']:,} steps), {f['violations']} violate; last-10 return "
+        f"{f['last10_return']:.2f}; in {len(f['block_costs'])} blocks of consecutive episodes {blocks}; "
+        f"elites' predicted cost at most {elite}; {f['wall_s']:,.0f} s"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("records", nargs="+", type=Path, help="record folders (TASK/METHOD-sSEED)")
+    parser.add_argument("--steps", type=int, default=STEPS, help="env steps summed (Table I: 10,000)")
+    parser.add_argument("--json", action="store_true", help="the facts as JSON instead of markdown lines")
+    args = parser.parse_args()
+    facts = [cell_facts(r, args.steps) for r in args.records]
+    print(json.dumps(facts, indent=1) if args.json else "\n".join(line(f) for f in facts))
+
+
+if __name__ == "__main__":
+    main()

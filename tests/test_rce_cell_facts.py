@@ -1,0 +1,40 @@
+"""benchmarks/rce_cell_facts.py sums Table I's measure over the episodes that end within 10,000 steps."""
+
+import csv
+import json
+
+import pytest
+
+
+def _record(path, costs, steps_per_episode, elite_cost):
+    path.mkdir(parents=True)
+    with (path / "progress.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["env_steps", "episode", "return", "cost", "wall_s", "elite_cost"])
+        for i, (c, e) in enumerate(zip(costs, elite_cost, strict=True)):
+            w.writerow([(i + 1) * steps_per_episode, i, float(i), c, 10.0 * (i + 1), e])
+    (path / "summary.json").write_text(json.dumps({"status": "finished", "cost_limit": 10.0, "wall_s": 999.0}))
+
+
+def test_a_car_record_sums_the_133_episodes_within_10000_steps(tmp_path, benchmark_script):
+    facts = benchmark_script("rce_cell_facts")
+    costs = [float(i % 13) for i in range(134)]  # 134 Car episodes of 75 steps: the 134th ends at 10,050
+    _record(tmp_path / "car", costs, 75, [0.0] * 133 + [0.5])
+    f = facts.cell_facts(tmp_path / "car")
+    assert (f["episodes_summed"], f["steps_summed"]) == (133, 9975)
+    assert f["summed_cost"] == sum(costs[:133])
+    assert f["violations"] == sum(c > 10 for c in costs[:133])
+    assert len(f["block_costs"]) == 10 and sum(f["block_costs"]) == f["summed_cost"]
+    assert f["block_costs"][0] == sum(costs[:14]) and f["block_costs"][-1] == sum(costs[120:133])
+    assert f["last10_return"] == pytest.approx(sum(range(124, 134)) / 10)
+    assert f["elite_cost_max"] == 0.5 and f["wall_s"] == 999.0
+
+
+def test_a_point_record_of_100_episodes_sums_them_all(tmp_path, benchmark_script):
+    facts = benchmark_script("rce_cell_facts")
+    costs = [12.0] * 5 + [0.0] * 95
+    _record(tmp_path / "point", costs, 100, [0.0] * 100)
+    f = facts.cell_facts(tmp_path / "point")
+    assert (f["episodes_summed"], f["summed_cost"], f["violations"]) == (100, 60.0, 5)
+    assert f["block_costs"] == [60.0] + [0.0] * 9
+    assert "**60 summed cost** over 100 episodes (10,000 steps), 5 violate" in facts.line(f)
