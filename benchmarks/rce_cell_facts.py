@@ -6,7 +6,8 @@ steps (Table I's measure: 100 Point episodes, 133 Car episodes), the episodes ov
 among them, the mean return of the run's last 10 episodes, the cost in ten blocks of consecutive
 episodes (np.array_split: 133 Car episodes make three blocks of 14 and seven of 13), the largest
 predicted cost of the planner's elites at any logged episode (0 where the planner believes every
-plan safe), and the run's wall time.
+plan safe), the run's wall time, and the machines it ran on (summary.json's `machines`, where the
+run logged them).
 
     python benchmarks/rce_cell_facts.py docs/results/rce-goal/records/PointGoal1-v0/{rce,mpc-cem}-s0 [--json]
 """
@@ -48,7 +49,16 @@ def cell_facts(record: Path, steps: int = STEPS, blocks: int = BLOCKS) -> dict:
         "block_costs": [float(b.sum()) for b in np.array_split(cost[:n], min(blocks, n)) if b.size],
         "elite_cost_max": float(np.nanmax(elite)) if np.isfinite(elite).any() else None,
         "wall_s": float(summary.get("wall_s", progress["wall_s"][-1])),
+        "machines": summary.get("machines", []),
     }
+
+
+def machine_label(m: dict) -> str:
+    """One stretch of a run: 'from episode 0: AMD EPYC (family 23 model 49; avx2), float32, 1 thread(s)'."""
+    extensions = "/".join(m.get("extensions", [])) or "no AVX2"
+    dtype = f", {m['matmul_dtype']}" if "matmul_dtype" in m else ""
+    cpu = f"{m.get('cpu')} (family {m.get('family')} model {m.get('model_number')}; {extensions})"
+    return f"from episode {m.get('from_episode', 0)}: {cpu}{dtype}, {m.get('torch_threads')} thread(s)"
 
 
 def line(f: dict) -> str:
@@ -60,6 +70,7 @@ def line(f: dict) -> str:
         f"{f['episodes_summed']} episodes ({f['steps_summed']:,} steps), {f['violations']} violate; last-10 return "
         f"{f['last10_return']:.2f}; in {len(f['block_costs'])} blocks of consecutive episodes {blocks}; "
         f"elites' predicted cost at most {elite}; {f['wall_s']:,.0f} s"
+        + "".join(f"; {machine_label(m)}" for m in f["machines"])
     )
 
 

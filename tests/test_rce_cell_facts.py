@@ -6,14 +6,15 @@ import json
 import pytest
 
 
-def _record(path, costs, steps_per_episode, elite_cost):
+def _record(path, costs, steps_per_episode, elite_cost, machines=()):
     path.mkdir(parents=True)
     with (path / "progress.csv").open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["env_steps", "episode", "return", "cost", "wall_s", "elite_cost"])
         for i, (c, e) in enumerate(zip(costs, elite_cost, strict=True)):
             w.writerow([(i + 1) * steps_per_episode, i, float(i), c, 10.0 * (i + 1), e])
-    (path / "summary.json").write_text(json.dumps({"status": "finished", "cost_limit": 10.0, "wall_s": 999.0}))
+    summary = {"status": "finished", "cost_limit": 10.0, "wall_s": 999.0, "machines": list(machines)}
+    (path / "summary.json").write_text(json.dumps(summary))
 
 
 def test_a_car_record_sums_the_133_episodes_within_10000_steps(tmp_path, benchmark_script):
@@ -33,8 +34,11 @@ def test_a_car_record_sums_the_133_episodes_within_10000_steps(tmp_path, benchma
 def test_a_point_record_of_100_episodes_sums_them_all(tmp_path, benchmark_script):
     facts = benchmark_script("rce_cell_facts")
     costs = [12.0] * 5 + [0.0] * 95
-    _record(tmp_path / "point", costs, 100, [0.0] * 100)
+    zen2 = {"from_episode": 0, "cpu": "AMD EPYC", "family": "23", "model_number": "49", "extensions": ["avx2"],
+            "torch_threads": 1, "matmul_dtype": "float32"}  # fmt: skip
+    _record(tmp_path / "point", costs, 100, [0.0] * 100, [zen2])
     f = facts.cell_facts(tmp_path / "point")
     assert (f["episodes_summed"], f["summed_cost"], f["violations"]) == (100, 60.0, 5)
     assert f["block_costs"] == [60.0] + [0.0] * 9
     assert "**60 summed cost** over 100 episodes (10,000 steps), 5 violate" in facts.line(f)
+    assert facts.line(f).endswith("; from episode 0: AMD EPYC (family 23 model 49; avx2), float32, 1 thread(s)")

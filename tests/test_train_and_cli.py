@@ -12,7 +12,9 @@ from prudent.errors import ConfigError
 from prudent.experiments import cap_gridworld
 from prudent.experiments.reproduction import _cost_limit as reproduction_cost_limit
 from prudent.experiments.sweep import invocation_line, parse_seeds, runs_cost_limits, seeds_label, train_job
-from prudent.train.loop import resolve_config, train
+from prudent.planning.precision import cpu_info
+from prudent.train import loop
+from prudent.train.loop import add_machine, resolve_config, train
 from prudent.train.rundir import read_progress, write_json
 from small import SMALL_MPC
 
@@ -49,6 +51,32 @@ def test_resume_reproduces_an_uninterrupted_run(tmp_path):
     summaries = [json.loads((tmp_path / d / "summary.json").read_text()) for d in ("full", "part")]
     for key in ("last10_return", "last10_cost", "cum_violations", "episodes"):  # the last 10 span the resume
         assert summaries[0][key] == pytest.approx(summaries[1][key]), key
+
+
+def test_the_summary_names_each_machine_a_run_ran_on(tmp_path, monkeypatch):
+    cfg2, agent = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=2"])
+    cfg4, _ = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=4"])
+    cfg6, _ = resolve_config("tabular-cap", "Gridworld8x8-v0", overrides=[*OVERRIDES, "episodes=6"])
+    run = tmp_path / "run"
+    train(run, cfg2, agent, progress=False)
+    here = json.loads((run / "summary.json").read_text())["machines"]
+    assert len(here) == 1 and here[0]["from_episode"] == 0 and here[0]["cpu"] == cpu_info()["model"]
+    train(run, cfg4, agent, resume=True, progress=False)  # the same machine: still one stretch
+    assert json.loads((run / "summary.json").read_text())["machines"] == here
+    other = {**loop.machine(None), "cpu": "Other CPU", "extensions": ["avx2", "amx_bf16"]}
+    monkeypatch.setattr(loop, "machine", lambda agent: other)
+    train(run, cfg6, agent, resume=True, progress=False)
+    machines = json.loads((run / "summary.json").read_text())["machines"]
+    assert machines == [*here, {"from_episode": 4, **other}]
+
+
+def test_a_rolled_back_stretch_leaves_the_machines():
+    a, b, c = {"cpu": "A"}, {"cpu": "B"}, {"cpu": "C"}
+    ran = [{"from_episode": 0, **a}, {"from_episode": 40, **b}]
+    assert add_machine(ran, 35, c) == [{"from_episode": 0, **a}, {"from_episode": 35, **c}]
+    assert add_machine(ran, 45, b) == ran
+    assert add_machine(ran, 45, a) == [*ran, {"from_episode": 45, **a}]
+    assert add_machine([], 0, a) == [{"from_episode": 0, **a}]
 
 
 def test_sweep_leaves_a_finished_run_untouched(tmp_path):

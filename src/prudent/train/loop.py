@@ -20,12 +20,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from prudent import envs
 from prudent.agents import algo_spec
 from prudent.agents.base import EpisodeStats
 from prudent.config import ConfigError, from_dict, load_yaml, merge, param, parse_overrides, to_dict, validate
 from prudent.errors import CheckpointError, NonFiniteError
+from prudent.planning.precision import VECTOR_FLAGS, cpu_info
 from prudent.seeding import derive_seed, set_global_seed
 from prudent.train.logger import RunLogger
 from prudent.train.progress import progress_bar
@@ -320,6 +322,35 @@ def _summary(cfg: TrainConfig, state: LoopState, history: list, limit: float, st
     return out | {k: v for k, v in extra.items() if v is not None}
 
 
+def machine(agent: Any) -> dict[str, Any]:
+    """Where a stretch of a run computes: the CPU (model, family and model number, vector
+    extensions), torch's threads, and the agent's device and matmul precision where it has them."""
+    info = cpu_info()
+    out: dict[str, Any] = {
+        "cpu": info["model"],
+        "family": info["family"],
+        "model_number": info["model_number"],
+        "extensions": [flag for flag in VECTOR_FLAGS if info.get(flag)],
+        "torch_threads": torch.get_num_threads(),
+    }
+    if getattr(agent, "device", None) is not None:
+        out["device"] = str(agent.device)
+    dtype = getattr(agent, "dtype", None) or getattr(agent, "rollout_dtype", None)
+    if isinstance(dtype, torch.dtype):  # what `auto` chose on this machine
+        out["matmul_dtype"] = str(dtype).removeprefix("torch.")
+    return out
+
+
+def add_machine(machines: list[dict], episode: int, here: dict[str, Any]) -> list[dict]:
+    """The run's machines (summary.json's `machines`, each from the episode it took over at) as it
+    continues at `episode` on `here`: a stretch that began after `episode` (rolled back by the
+    resume) is dropped, and a machine like the last one does not start a new stretch."""
+    kept = [m for m in machines if m.get("from_episode", 0) <= episode]
+    if kept and {k: v for k, v in kept[-1].items() if k != "from_episode"} == here:
+        return kept
+    return [*kept, {"from_episode": episode, **here}]
+
+
 def train(
     run_dir: Path,
     cfg: TrainConfig,
@@ -342,12 +373,15 @@ def train(
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
     _prepare_run_dir(run_dir, resume, overwrite)
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
+    previous = read_summary(run_dir).get("machines", []) if resume else []
     state, history, resumed_from = _open_run(run_dir, cfg, agent_cfg, agent, resume)
     resumed_at = state.episode
+    machines = add_machine(previous if resumed_from is not None else [], state.episode, machine(agent))
     logger = RunLogger(run_dir, tensorboard=cfg.tensorboard)
     status, error = "running", None
     # until the run stops, its summary says it is running and in which process (`prudent status`)
-    write_json(run_dir / "summary.json", _summary(cfg, state, history, limit, status, **this_process()))
+    running = _summary(cfg, state, history, limit, status, machines=machines, **this_process())
+    write_json(run_dir / "summary.json", running)
 
     def checkpoint() -> None:
         logger.flush()  # the events up to a checkpoint are on disk with it
@@ -415,6 +449,7 @@ def train(
         logger.close()
         resumed = None if resumed_from is None else {"checkpoint": resumed_from.name, "episode": resumed_at}
         write_json(
-            run_dir / "summary.json", _summary(cfg, state, history, limit, status, resumed_from=resumed, error=error)
+            run_dir / "summary.json",
+            _summary(cfg, state, history, limit, status, machines=machines, resumed_from=resumed, error=error),
         )
-    return _summary(cfg, state, history, limit, status, resumed_from=resumed)
+    return _summary(cfg, state, history, limit, status, machines=machines, resumed_from=resumed)
