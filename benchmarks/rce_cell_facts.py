@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from prudent.experiments.reproduction import episodes_within
 from prudent.train.rundir import read_progress
 
 STEPS, LAST, BLOCKS = 10_000, 10, 10
@@ -34,7 +35,7 @@ def cell_facts(record: Path, steps: int = STEPS, blocks: int = BLOCKS) -> dict:
     summary = json.loads((record / "summary.json").read_text()) if (record / "summary.json").exists() else {}
     env_steps = np.asarray(progress["env_steps"])
     cost = np.asarray(progress["cost"])
-    n = int(np.searchsorted(env_steps, steps, side="right"))  # episodes that end within `steps`
+    n = episodes_within(env_steps, steps)  # the episodes Table I's measure sums
     elite = np.asarray(progress.get("elite_cost", [math.nan]))
     limit = float(summary.get("cost_limit", 10.0))
     return {

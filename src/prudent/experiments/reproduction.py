@@ -121,9 +121,15 @@ def steps_sum(column: str, steps: int) -> Measure:
 def steps_sum_per_seed(column: str, steps: int) -> Measure:
     def per_seed(r: Runs) -> list[float]:
         limit = steps_summed(steps)(r)
-        return [float(np.sum(np.asarray(raw[column])[np.asarray(raw["env_steps"]) <= limit])) for raw in r.raw]
+        return [float(np.sum(raw[column][: episodes_within(raw["env_steps"], limit)])) for raw in r.raw]
 
     return per_seed
+
+
+def episodes_within(env_steps: Sequence[float], steps: int) -> int:
+    """How many of a run's episodes end within its first `steps` env steps (`env_steps`: the
+    cumulative steps at each episode's end, ascending)."""
+    return int(np.searchsorted(np.asarray(env_steps), steps, side="right"))
 
 
 def steps_summed(steps: int) -> Measure:
