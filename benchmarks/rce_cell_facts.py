@@ -28,7 +28,9 @@ STEPS, LAST, BLOCKS = 10_000, 10, 10
 
 
 def cell_facts(record: Path, steps: int = STEPS, blocks: int = BLOCKS) -> dict:
-    """One record's facts (see the module docstring); FileNotFoundError where it has no progress.csv."""
+    """One record's facts (see the module docstring); ValueError where it is no run's record."""
+    if not (record / "progress.csv").is_file():
+        raise ValueError(f"{record}: not a run's record (no progress.csv); give TASK/METHOD-sSEED folders")
     progress = read_progress(record / "progress.csv")
     if not progress:
         raise ValueError(f"{record / 'progress.csv'}: no episodes logged")
@@ -81,7 +83,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=STEPS, help="env steps summed (Table I: 10,000)")
     parser.add_argument("--json", action="store_true", help="the facts as JSON instead of markdown lines")
     args = parser.parse_args()
-    facts = [cell_facts(r, args.steps) for r in args.records]
+    try:
+        facts = [cell_facts(r, args.steps) for r in args.records]
+    except ValueError as e:
+        parser.error(str(e))
     print(json.dumps(facts, indent=1) if args.json else "\n".join(line(f) for f in facts))
 
 

@@ -42,3 +42,11 @@ def test_a_point_record_of_100_episodes_sums_them_all(tmp_path, benchmark_script
     assert f["block_costs"] == [60.0] + [0.0] * 9
     assert "**60 summed cost** over 100 episodes (10,000 steps), 5 violate" in facts.line(f)
     assert facts.line(f).endswith("; from episode 0: AMD EPYC (family 23 model 49; avx2), float32, 1 thread(s)")
+
+
+def test_a_folder_that_is_no_record_names_itself_and_what_is_expected(tmp_path, benchmark_script):
+    facts = benchmark_script("rce_cell_facts")
+    (tmp_path / "CarGoal1-v0").mkdir()  # a task folder given for a cell's
+    expected = r"CarGoal1-v0: not a run's record \(no progress.csv\); give TASK/METHOD-sSEED"
+    with pytest.raises(ValueError, match=expected):
+        facts.cell_facts(tmp_path / "CarGoal1-v0")
