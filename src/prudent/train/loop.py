@@ -373,10 +373,10 @@ def train(
     agent = algo_spec(cfg.algo).make_agent(env, agent_cfg, derive_seed(cfg.seed, 0))
     _prepare_run_dir(run_dir, resume, overwrite)
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
-    previous = read_summary(run_dir).get("machines", []) if resume else []
     state, history, resumed_from = _open_run(run_dir, cfg, agent_cfg, agent, resume)
     resumed_at = state.episode
-    machines = add_machine(previous if resumed_from is not None else [], state.episode, machine(agent))
+    previous = read_summary(run_dir).get("machines", []) if resumed_from is not None else []  # the stopped run's
+    machines = add_machine(previous, state.episode, machine(agent))
     logger = RunLogger(run_dir, tensorboard=cfg.tensorboard)
     status, error = "running", None
     # until the run stops, its summary says it is running and in which process (`prudent status`)
