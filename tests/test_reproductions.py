@@ -199,6 +199,35 @@ def test_a_runs_record_is_copied_when_it_ends_before_a_later_run_fails(tmp_path,
     assert (records / "pets-s0" / "progress.csv").is_file() and not (records / "pets-s1").exists()
 
 
+def test_page_gets_the_new_table_in_place_of_the_stale_one_and_nothing_else_changes(tmp_path):
+    from prudent.errors import ConfigError
+    from prudent.experiments.reproduction import replace_tables
+
+    table = (DATA / "rce-goal" / "table.md").read_text()
+    header = next(line for line in table.splitlines() if line.startswith("|"))
+    stale = f"{header}\n| --- |\n| PointGoal1-v0 | rce | 1 | 999 / 16 |\n"
+    other = "| budget | value |\n| --- | --- |\n| steps | 10,000 |\n"
+    page = f"# Results\n\n{other}\ntext before\n\n{stale}\ntext after\n"
+    new = replace_tables(page, table)
+    rows = [line for line in table.splitlines() if line.startswith("|")]
+    assert new == f"# Results\n\n{other}\ntext before\n\n" + "\n".join(rows) + "\n\ntext after\n"
+    assert replace_tables(new, table) == new  # rewriting again changes nothing
+    with pytest.raises(ConfigError, match=r"results.md: no table with the header line '\| task \| method"):
+        replace_tables("# Results\n\n" + other, table, "results.md")
+    with pytest.raises(ConfigError, match="2 tables with the header line"):
+        replace_tables(page + "\n" + stale, table)
+
+
+def test_a_missing_page_stops_the_reproduction_before_any_run(tmp_path):
+    from prudent.errors import ConfigError
+    from prudent.experiments import mpc_toy
+
+    argv = ["--seeds", "1", "--episodes", "1", "--algos", "pets", "--out", str(tmp_path / "a")]
+    with pytest.raises(ConfigError, match=r"--page .*nowhere.md: no such file"):
+        mpc_toy.REPRODUCTION.reproduce([*argv, "--page", str(tmp_path / "nowhere.md")])
+    assert not (tmp_path / "a").exists()
+
+
 if __name__ == "__main__":  # record the reference outputs again
     import shutil
     import tempfile

@@ -27,7 +27,8 @@ different lengths compared at one budget, e.g. an ablation beside longer runs) a
 measured run's text record, without its checkpoints, to DIR as each run ends: a folder small
 enough to commit, from which `--summary-only --records DIR --from-records` rebuilds the summary,
 table and figures; a run whose record there is finished is not run again where its run folder is
-missing, e.g. on a new machine, and its record is measured in its place).
+missing, e.g. on a new machine, and its record is measured in its place) and `--page FILE` (write
+the table into a results page too, in place of its table with the same header line).
 """
 
 from __future__ import annotations
@@ -213,6 +214,9 @@ class Reproduction:
         parser.add_argument("--from-records", action="store_true",
                             help="with --summary-only and --records DIR: the table of the records in DIR, not of "
                                  "the runs under --out")  # fmt: skip
+        parser.add_argument("--page", type=Path, metavar="FILE",
+                            help="also write each of the table's markdown tables into FILE (a results page) "
+                                 "in place of the table there with the same header line")  # fmt: skip
         parser.add_argument("--first-episodes", type=nonnegative_int, default=0, metavar="N",
                             help="measure every run at its first N episodes (0: all it has)")  # fmt: skip
         parser.add_argument("--first-steps", type=nonnegative_int, default=0, metavar="N",
@@ -285,6 +289,8 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
 
     out = Path(args.out)
     records = _records_folder(args, out)
+    if args.page is not None and not args.page.is_file():
+        raise ConfigError(f"--page {args.page}: no such file; give the results page whose table this rewrites")
     runs = records if args.from_records else out / "runs"
     seeds = seed_list(args.seeds)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -369,16 +375,24 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         "cost_limit": _cost_limit([recorded.get(job[4], job[4]) for job in jobs], tasks),
         "results": results,
     }
+    _write_outputs(rep, summary, out, tasks, args.page)
+    return summary
+
+
+def _write_outputs(rep: Reproduction, summary: dict, out: Path, tasks: Sequence[str], page: Path | None) -> None:
+    """summary.json, table.md (and the table into `page`), and the curves of each task with results."""
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "summary.json", summary)
-    write_atomic(out / "table.md", "\n".join(rep.table(summary)))
+    table = "\n".join(rep.table(summary))
+    write_atomic(out / "table.md", table)
+    if page is not None:
+        write_atomic(page, replace_tables(page.read_text(), table, page))
     limit = summary["cost_limit"] if rep.cost_limit_line else None
-    for task, by_method in results.items():
+    for task, by_method in summary["results"].items():
         if not by_method:  # --partial: nothing of this task has landed
             continue
         name = f"curves-{task}.png" if _per_task(rep, tasks) else "curves.png"
         plot_curves(by_method, rep.curves, out / name, limit, rep.x_axis)
-    return summary
 
 
 def _run_or_summarise(
@@ -431,6 +445,36 @@ def _where(
     """The folder a run is measured from: its run directory, or its record where that stands in for it."""
     path = run_dir(rep, runs, tasks, task, m, seed)
     return recorded.get(path, path)
+
+
+def _table_blocks(lines: Sequence[str]) -> list[tuple[int, int]]:
+    """(first, end) line indices of each markdown table: a run of lines starting with '|'."""
+    blocks, i = [], 0
+    while i < len(lines):
+        if lines[i].startswith("|"):
+            j = i
+            while j < len(lines) and lines[j].startswith("|"):
+                j += 1
+            blocks.append((i, j))
+            i = j
+        else:
+            i += 1
+    return blocks
+
+
+def replace_tables(page: str, table: str, name: Path | str = "the page") -> str:
+    """`page` with each markdown table of `table` in place of the page's one table with the same
+    header line; a ConfigError where the page has none such, or more than one."""
+    new, lines = table.splitlines(), page.splitlines()
+    for first, end in _table_blocks(new):
+        header = new[first]
+        at = [(i, j) for i, j in _table_blocks(lines) if lines[i] == header]
+        if len(at) != 1:
+            found = "no table" if not at else f"{len(at)} tables"
+            raise ConfigError(f"--page {name}: {found} with the header line {header!r}; it needs exactly one")
+        i, j = at[0]
+        lines[i:j] = new[first:end]
+    return "\n".join(lines) + ("\n" if page.endswith("\n") else "")
 
 
 def _records_folder(args: argparse.Namespace, out: Path) -> Path | None:
