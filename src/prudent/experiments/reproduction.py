@@ -37,6 +37,7 @@ import argparse
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import groupby
 from pathlib import Path
 from typing import Any
 
@@ -449,16 +450,12 @@ def _where(
 
 def _table_blocks(lines: Sequence[str]) -> list[tuple[int, int]]:
     """(first, end) line indices of each markdown table: a run of lines starting with '|'."""
-    blocks, i = [], 0
-    while i < len(lines):
-        if lines[i].startswith("|"):
-            j = i
-            while j < len(lines) and lines[j].startswith("|"):
-                j += 1
-            blocks.append((i, j))
-            i = j
-        else:
-            i += 1
+    blocks, start = [], 0
+    for is_table, group in groupby(lines, key=lambda line: line.startswith("|")):
+        end = start + len(list(group))
+        if is_table:
+            blocks.append((start, end))
+        start = end
     return blocks
 
 
