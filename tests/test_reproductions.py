@@ -139,6 +139,22 @@ def test_a_steps_sum_over_seeds_of_different_lengths_sums_the_steps_they_share()
     assert steps_sum_per_seed("cost", 200)(runs) == [2.0, 4.0]
 
 
+def test_a_trailing_mean_averages_each_run_over_its_last_window_episodes():
+    import numpy as np
+
+    from prudent.experiments.sweep import trailing_mean
+
+    runs = np.array([[0.0, 10.0, 20.0, 30.0], [4.0, 4.0, 4.0, 4.0]])
+    np.testing.assert_allclose(trailing_mean(runs, 2), [[0, 5, 15, 25], [4, 4, 4, 4]])
+    np.testing.assert_allclose(trailing_mean(runs, 3), [[0, 5, 10, 20], [4, 4, 4, 4]])
+    np.testing.assert_allclose(trailing_mean(runs, 10), [[0, 5, 10, 15], [4, 4, 4, 4]])
+    assert trailing_mean(runs, 1) is runs
+    # rce-goal's figures smooth (10 episodes) but its measures do not: the reference run's per-episode
+    # costs are 5 and 9 (summed 14 over its 200 steps), its cost curve 5 and 7
+    rce = json.loads((DATA / "rce-goal" / "summary.json").read_text())["results"]["PointGoal1-v0"]["rce"]
+    assert rce["first10k_cost"] == 14.0 and rce["curves"]["cost"]["mean"] == [5.0, 7.0]
+
+
 def test_a_partial_table_names_the_seeds_of_each_cell():
     from prudent.experiments import rce_goal
     from prudent.experiments.reproduction import method_label

@@ -173,6 +173,7 @@ REPRODUCTION = Reproduction(
     option_keys=("random_episodes",),
     cost_limit_line=False,
     x_axis="env_steps",  # the paper's Fig. 3: cost and return against environment steps
+    curve_window=10,  # per-episode cost is 0 or a burst of tens: a trailing mean shows the trend
     multi_task=True,
 )
 SPEC = REPRODUCTION.spec()

@@ -59,6 +59,7 @@ from prudent.experiments.sweep import (
     seed_list,
     settings_differences,
     sweep_overrides,
+    trailing_mean,
 )
 from prudent.train.rundir import RECORD_FILES, copy_record, read_progress, write_atomic, write_json
 
@@ -180,6 +181,7 @@ class Reproduction:
     curve_columns: Callable[[str], Sequence[str]] | None = None  # per method, if not every curve applies
     cost_limit_line: bool = True
     x_axis: str = "episode"  # or "env_steps": the figures' x (then a curve of every entry)
+    curve_window: int = 1  # the curves: each run's trailing mean over this many episodes (1: as logged)
     multi_task: bool = False  # runs under runs/TASK/ and a figure per task, however many tasks run
     task_episodes: Mapping[str, int] = field(default_factory=dict)  # without --episodes: per task, else `episodes`
     method_kind: str = "method(s)"  # how errors name the methods
@@ -374,6 +376,7 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         "workers": args.workers,
         "wall_s": wall,
         "cost_limit": _cost_limit([recorded.get(job[4], job[4]) for job in jobs], tasks),
+        **({"curve_window": rep.curve_window} if rep.curve_window > 1 else {}),
         "results": results,
     }
     _write_outputs(rep, summary, out, tasks, args.page)
@@ -393,7 +396,8 @@ def _write_outputs(rep: Reproduction, summary: dict, out: Path, tasks: Sequence[
         if not by_method:  # --partial: nothing of this task has landed
             continue
         name = f"curves-{task}.png" if _per_task(rep, tasks) else "curves.png"
-        plot_curves(by_method, rep.curves, out / name, limit, rep.x_axis)
+        labelled = {method_label(summary, m, entry): entry for m, entry in by_method.items()}  # seeds, if partial
+        plot_curves(labelled, rep.curves, out / name, limit, rep.x_axis, rep.curve_window)
 
 
 def _run_or_summarise(
@@ -520,7 +524,8 @@ def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str, cut: C
     columns = {k: np.array([r[k][:n] for r in raw]) for k in needed if k in raw[0]}
     runs = Runs(columns, raw, dirs, task)
     entry = {name: fn(runs) for name, fn in rep.measures.items()}
-    entry["curves"] = curve_stats({k: columns[k] for k in curves})
+    window = {k: rep.curve_window if k in rep.curves else 1 for k in curves}  # never the x axis
+    entry["curves"] = curve_stats({k: trailing_mean(columns[k], window[k]) for k in curves})
     return entry
 
 

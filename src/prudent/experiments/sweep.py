@@ -253,27 +253,36 @@ def curve_stats(stack: Mapping[str, np.ndarray]) -> dict[str, dict[str, list[flo
     return {k: {"mean": v.mean(0).tolist(), "std": v.std(0).tolist()} for k, v in stack.items()}
 
 
+def trailing_mean(runs: np.ndarray, window: int) -> np.ndarray:
+    """Each row's trailing mean over `window` entries, (R, T) -> (R, T); the first window - 1
+    entries average what there is so far. `window` 1 returns `runs` as it is."""
+    if window <= 1:
+        return runs
+    summed = np.cumsum(runs, axis=-1, dtype=np.float64)
+    summed[..., window:] = summed[..., window:] - summed[..., :-window].copy()
+    return summed / np.minimum(np.arange(1, runs.shape[-1] + 1), window)
+
+
 def plot_curves(
     results: Mapping[str, dict],
     metrics: Sequence[str],
     out: Path,
     cost_limit: float | None = None,
     x_axis: str = "episode",
+    window: int = 1,
 ) -> None:
     """One panel per metric of each label's `curves` (from `curve_stats`) against episodes, or
-    against the mean environment steps over seeds (`x_axis="env_steps"`, a curve of its own)."""
+    against the mean environment steps over seeds (`x_axis="env_steps"`, a curve of its own);
+    `window` > 1 says in each title that the curves are trailing means over that many episodes."""
     curves = {}
     for label, m in results.items():
         x = np.arange(1, m["episodes"] + 1) if x_axis == "episode" else np.array(m["curves"][x_axis]["mean"])
         curves[label] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
-    plot_panels(
-        curves,
-        metrics,
-        out,
-        x_axis.replace("_", " "),
-        {"cum_violations": "cumulative violations"},
-        {"cost": cost_limit} if cost_limit is not None else {},
-    )
+    titles = {"cum_violations": "cumulative violations"}
+    if window > 1:
+        titles = {m: f"{titles.get(m, m)}, {window}-episode trailing mean" for m in metrics}
+    hlines = {"cost": cost_limit} if cost_limit is not None else {}
+    plot_panels(curves, metrics, out, x_axis.replace("_", " "), titles, hlines)
 
 
 def add_sweep_arguments(
