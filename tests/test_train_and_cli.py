@@ -277,6 +277,31 @@ def test_plot_labels_the_tasks_of_a_per_task_experiment(tmp_path, monkeypatch):
     assert set(prudent.plotting.experiment_methods(summary)) == {"PointGoal1-v0:rce", "CarGoal1-v0:rce"}
 
 
+def test_plot_of_an_experiment_against_env_steps_draws_them_and_says_its_trailing_mean(tmp_path, monkeypatch):
+    import prudent.plotting
+
+    drawn = {}
+
+    def fake_panels(curves, metrics, out, xlabel, titles=None, hlines=None):
+        drawn.update(curves=curves, xlabel=xlabel, titles=titles)
+        return out
+
+    monkeypatch.setattr(prudent.plotting, "plot_panels", fake_panels)
+    cost, steps = {"mean": [1.0, 3.0], "std": [0.0, 0.0]}, {"mean": [75.0, 150.0], "std": [0.0, 0.0]}
+    summary = {"x_label": "env steps", "curve_window": 10, "methods": ["rce"],
+               "results": {"rce": {"curves": {"cost": cost, "env_steps": steps}}}}  # fmt: skip
+    write_json(tmp_path / "exp" / "summary.json", summary)
+    assert main(["plot", str(tmp_path / "exp"), "--metrics", "cost", "--out", str(tmp_path / "c.png")]) == 0
+    np.testing.assert_allclose(drawn["curves"]["rce"]["cost"].x, [75, 150])  # not the episodes 1, 2
+    assert drawn["xlabel"] == "env steps" and drawn["titles"] == {"cost": "cost, 10-episode trailing mean"}
+    (tmp_path / "run").mkdir()  # beside a run's raw log, the smoothed curves say so in their labels
+    (tmp_path / "run" / "progress.csv").write_text("env_steps,episode,cost\n100,1,2.0\n")
+    write_json(tmp_path / "run" / "summary.json", {"cost_limit": 10.0})
+    args = ["plot", str(tmp_path / "exp"), str(tmp_path / "run"), "--metrics", "cost", "--out", str(tmp_path / "c.png")]
+    assert main(args) == 0
+    assert set(drawn["curves"]) == {"exp:rce (10-episode mean)", "run"} and drawn["titles"] is None
+
+
 def test_plot_bands_group_the_seeds_of_a_run_and_cut_them_to_the_shortest(tmp_path, monkeypatch):
     import prudent.plotting
 

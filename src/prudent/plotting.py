@@ -143,13 +143,16 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bo
     the directories share one, as the experiments' own figures do."""
     curves: dict[str, dict[str, Curve]] = {}
     limits: set[float | None] = set()  # None: a run whose limit is not recorded
+    windows: dict[str, int] = {}  # label -> episodes of its trailing mean (1: as logged)
     xlabel = "env steps"
     for d in dirs:
         if d.suffix == ".csv" and d.is_file():
-            curves[_label(d.with_suffix(""), curves)] = _progress_curves(d, metrics)
+            windows[label := _label(d.with_suffix(""), curves)] = 1
+            curves[label] = _progress_curves(d, metrics)
             limits.add(None)  # a bare log does not say its limit
         elif (d / "progress.csv").is_file():
-            curves[_label(d, curves)] = _progress_curves(d / "progress.csv", metrics)
+            windows[label := _label(d, curves)] = 1
+            curves[label] = _progress_curves(d / "progress.csv", metrics)
             limits.add(read_summary(d, strict=True).get("cost_limit"))
         elif (d / "summary.json").is_file():
             summary = read_summary(d, strict=True)
@@ -160,16 +163,24 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bo
             limits.add(summary.get("cost_limit", summary.get("cost_threshold")))
             for name, m in methods.items():
                 by_metric = {}
+                x_curve = m.get("curves", {}).get(xlabel.replace(" ", "_"))  # e.g. env_steps, a curve of its own
                 for metric in metrics:
                     c = m.get("curves", {}).get(metric)
                     if c is not None:
                         mean = np.array(c["mean"])
-                        by_metric[metric] = Curve(np.arange(1, len(mean) + 1), mean, np.array(c["std"]))
-                curves[f"{d.name}:{name}" if len(dirs) > 1 else name] = by_metric
+                        x = np.array(x_curve["mean"]) if x_curve is not None else np.arange(1, len(mean) + 1)
+                        by_metric[metric] = Curve(x, mean, np.array(c["std"]))
+                label = f"{d.name}:{name}" if len(dirs) > 1 else name
+                curves[label], windows[label] = by_metric, summary.get("curve_window", 1)
         else:
             raise ConfigError(
                 f"{d} is neither a run directory (progress.csv), a progress log (.csv) nor an experiment "
                 "directory (summary.json)"
             )
     hlines = {"cost": limits.pop()} if len(limits) == 1 and None not in limits else {}
-    return plot_panels(seed_bands(curves) if bands else curves, metrics, out, xlabel, hlines=hlines)
+    titles = None
+    if len(set(windows.values())) == 1 and (window := next(iter(windows.values()))) > 1:
+        titles = {m: f"{m}, {window}-episode trailing mean" for m in metrics}
+    elif len(set(windows.values())) > 1:  # some smoothed, some not: the smoothed say so in their labels
+        curves = {f"{k} ({windows[k]}-episode mean)" if windows[k] > 1 else k: v for k, v in curves.items()}
+    return plot_panels(seed_bands(curves) if bands else curves, metrics, out, xlabel, titles, hlines)
