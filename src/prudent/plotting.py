@@ -15,6 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import FuncFormatter
 
 from prudent.errors import ConfigError
 from prudent.train.rundir import read_progress, read_summary
@@ -53,6 +54,8 @@ def plot_panels(
             ax.axhline(hlines[metric], color="k", ls="--", lw=1, label="threshold")
         ax.set_title(titles.get(metric, metric))
         ax.set_xlabel(xlabel)
+        if ax.get_xlim()[1] >= 1e4:  # 50k, not 50000 (six-digit ticks run into each other)
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1000:g}k" if v else "0"))
         ax.grid(alpha=0.3)
     handles, labels = axes[0][0].get_legend_handles_labels()
     for ax in axes[0][1:]:
