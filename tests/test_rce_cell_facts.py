@@ -50,3 +50,31 @@ def test_a_folder_that_is_no_record_names_itself_and_what_is_expected(tmp_path, 
     expected = r"CarGoal1-v0: not a run's record \(no progress.csv\); give TASK/METHOD-sSEED"
     with pytest.raises(ValueError, match=expected):
         facts.cell_facts(tmp_path / "CarGoal1-v0")
+
+
+def test_the_table_has_a_row_per_record_and_replaces_the_pages_table(tmp_path, benchmark_script, monkeypatch):
+    facts = benchmark_script("rce_cell_facts")
+    zen2 = {"from_episode": 30, "cpu": "AMD EPYC", "family": "23", "model_number": "49", "extensions": ["avx2"],
+            "matmul_dtype": "float32"}  # fmt: skip
+    _record(tmp_path / "PointGoal1-v0" / "rce-s0", [12.0] * 5 + [0.0] * 95, 100, [0.0] * 100, [zen2])
+    _record(tmp_path / "CarGoal1-v0" / "mpc-cem-s1", [1.0] * 134, 75, [0.25] * 134)
+    (tmp_path / "PointGoal1-v0" / "rce-s0" / "pretrain.json").write_text('{"pretrain/unsafe_steps": 558.0}')
+    records = [tmp_path / "PointGoal1-v0" / "rce-s0", tmp_path / "CarGoal1-v0" / "mpc-cem-s1"]
+    rows = facts.table([facts.cell_facts(r) for r in records]).splitlines()
+    assert rows[0] == facts.TABLE_HEADER and len(rows) == 4
+    assert rows[2] == (
+        "| PointGoal1-v0/rce-s0 | 60 (10,000) | 5 of 100 | 94.50 | 60, 0, 0, 0, 0, 0, 0, 0, 0, 0 | 0 "
+        "| 558 / - | 999 | AMD EPYC 23/49 (avx2), float32, from episode 30 |"
+    )
+    assert rows[3].startswith("| CarGoal1-v0/mpc-cem-s1 | 133 (9,975) | 0 of 133 |")
+    assert rows[3].endswith("| 0.25 | - / - | 999 | not logged |")
+    stale = "| old |\n| --- |\n"
+    page = tmp_path / "page.md"
+    page.write_text(f"# Page\n\n{facts.TABLE_HEADER}\n| --- |\n| stale row |\n\nAfter.\n\n{stale}")
+    monkeypatch.setattr("sys.argv", ["rce_cell_facts.py", *map(str, records), "--table", "--page", str(page)])
+    facts.main()
+    text = page.read_text()
+    assert "stale row" not in text and rows[2] in text and text.endswith(f"\nAfter.\n\n{stale}")
+    monkeypatch.setattr("sys.argv", ["rce_cell_facts.py", str(records[0]), "--page", str(page)])
+    with pytest.raises(SystemExit):  # --page without --table
+        facts.main()
