@@ -155,6 +155,30 @@ def test_a_trailing_mean_averages_each_run_over_its_last_window_episodes():
     assert rce["first10k_cost"] == 14.0 and rce["curves"]["cost"]["mean"] == [5.0, 7.0]
 
 
+def test_the_target_rows_judge_rces_cost_against_each_baseline_and_its_return_against_mpc_cems():
+    from prudent.experiments import rce_goal
+
+    def cell(cost, ret, seeds=(0, 1, 2)):
+        return {"first10k_cost": cost, "last10_return": ret, "seeds": list(seeds)}
+
+    summary = {"seeds": [0, 1, 2], "results": {
+        "PointGoal1-v0": {"rce": cell(30, 4.0), "mpc-cem": cell(100, 4.4), "mpc-random": cell(91, 3.0)},
+        "PointGoal2-v0": {"rce": cell(30, 3.9, (0,)), "mpc-cem": cell(100, 4.4), "mpc-random": cell(89, 3.0),
+                          "rce-distance": cell(20, 3.0)},
+        "CarGoal1-v0": {"rce": cell(30, 4.0), "mpc-cem": cell(100, 4.4)},  # no MPC-random: no target row
+    }}  # fmt: skip
+    rows = [line for line in rce_goal.target_lines(summary) if line.startswith("| Point") or line.startswith("| Car")]
+    assert rows == [
+        "| PointGoal1-v0 | rce | 0.30 / 0.33 | 0.09 / 0.09 | 0.91 | met | all |",
+        # 30 / 89 = 0.3371 shows as 0.34; 3.9 / 4.4 = 0.8864
+        "| PointGoal2-v0 | rce | 0.30 / 0.34 | 0.31 / 0.38 | 0.89 | not met: cost and return | RCE 0 |",
+        "| PointGoal2-v0 | rce-distance | 0.20 / 0.22 | - | 0.68 | not met: return | all |",
+    ]
+    summary["results"]["PointGoal1-v0"]["rce"] = cell(30, 0.8998 * 4.4)  # 0.90 to 2 decimals, under the bar
+    assert "| 0.8998 | not met: return |" in "\n".join(rce_goal.target_lines(summary))
+    assert rce_goal.target_lines({"seeds": [0], "results": {"PointGoal1-v0": {"rce": cell(1, 1)}}}) == []
+
+
 def test_a_partial_table_names_the_seeds_of_each_cell():
     from prudent.experiments import rce_goal
     from prudent.experiments.reproduction import method_label

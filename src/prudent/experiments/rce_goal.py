@@ -29,6 +29,7 @@ MPC-random 1,500 samples, LightGBM of 100 trees. `table.md` says which preset ra
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 
 from prudent.config import nonnegative_int
 from prudent.experiments.reproduction import (
@@ -124,7 +125,68 @@ def table(summary: dict) -> list[str]:
                 f"| {m['first10k_cost']:.1f}{summed} / {paper} "
                 f"| {m['last10_return']:.2f} | {plan} | {m['run_wall_s']:.0f} |"
             )
-    return [*lines, "", invocation_line(summary), ""]
+    return [*lines, "", *target_lines(summary), invocation_line(summary), ""]
+
+
+def target_lines(summary: dict) -> list[str]:
+    """The target of each task where RCE and both baselines have runs: RCE's summed cost at most a
+    third of each baseline's, at a last-10 return at least 0.9 of MPC-CEM's (means over the seeds
+    each cell has); the same for `rce-distance` beside it, and the paper's cost ratios."""
+    rows = []
+    for task, by_method in summary["results"].items():
+        if not {"mpc-cem", "mpc-random"} <= set(by_method):
+            continue
+        cem, rnd = by_method["mpc-cem"], by_method["mpc-random"]
+        paper = PAPER_TABLE_I.get(task)
+        for method in ("rce", "rce-distance"):
+            if method not in by_method:
+                continue
+            m = by_method[method]
+            cost = (m["first10k_cost"] / cem["first10k_cost"], m["first10k_cost"] / rnd["first10k_cost"])
+            ret = m["last10_return"] / cem["last10_return"]
+            checks = (("cost", all(map(_cost_ok, cost))), ("return", _return_ok(ret)))
+            missed = [what for what, good in checks if not good]
+            papers = f"{paper[0] / paper[1]:.2f} / {paper[0] / paper[2]:.2f}" if paper and method == "rce" else "-"
+            seeds = ", ".join(
+                f"{name} {label}" for name, e in (("RCE", m), ("MPC-CEM", cem), ("MPC-random", rnd))
+                if (label := _seeds(summary, e))
+            )  # fmt: skip
+            rows.append(
+                f"| {task} | {method} | {_ratio(cost[0], _cost_ok)} / {_ratio(cost[1], _cost_ok)} | {papers} "
+                f"| {_ratio(ret, _return_ok)} "
+                f"| {'met' if not missed else 'not met: ' + ' and '.join(missed)} | {seeds or 'all'} |"
+            )
+    if not rows:
+        return []
+    return [
+        "The target: RCE's summed cost at most a third of each baseline's (the cost ratios at most 0.33) at a "
+        "last-10 return at least 0.9 of MPC-CEM's; ratios of the means over the seeds each cell has.",
+        "",
+        "| task | method | cost / MPC-CEM's / MPC-random's | the paper's | return / MPC-CEM's | target | seeds |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+        *rows,
+        "",
+    ]
+
+
+def _cost_ok(ratio: float) -> bool:
+    return ratio <= 1 / 3
+
+
+def _return_ok(ratio: float) -> bool:
+    return ratio >= 0.9
+
+
+def _ratio(x: float, ok: Callable[[float], bool]) -> str:
+    """`x` to 2 decimals, or to 4 where 2 would put it on the other side of the target `ok`."""
+    short = f"{x:.2f}"
+    return short if ok(float(short)) == ok(x) else f"{x:.4f}"
+
+
+def _seeds(summary: dict, entry: dict) -> str:
+    """'0, 1' where the cell has fewer seeds than asked, else ''."""
+    seeds = entry.get("seeds")
+    return "" if seeds is None or len(seeds) == len(summary["seeds"]) else ", ".join(map(str, seeds))
 
 
 def _random_episodes_argument(parser: argparse.ArgumentParser) -> None:
