@@ -147,7 +147,7 @@ def target_lines(summary: dict) -> list[str]:
             checks = (("cost", all(map(_cost_ok, cost))), ("return", _return_ok(ret)))
             missed = [what for what, good in checks if not good]
             papers = f"{paper[0] / paper[1]:.2f} / {paper[0] / paper[2]:.2f}" if paper and method == "rce" else "-"
-            seeds = ", ".join(
+            seeds = "; ".join(
                 f"{name} {label}" for name, e in (("RCE", m), ("MPC-CEM", cem), ("MPC-random", rnd))
                 if (label := _seeds(summary, e))
             )  # fmt: skip
