@@ -177,6 +177,14 @@ def test_the_target_rows_judge_rces_cost_against_each_baseline_and_its_return_ag
     summary["results"]["PointGoal1-v0"]["rce"] = cell(30, 0.8998 * 4.4)  # 0.90 to 2 decimals, under the bar
     assert "| 0.8998 | not met: return |" in "\n".join(rce_goal.target_lines(summary))
     assert rce_goal.target_lines({"seeds": [0], "results": {"PointGoal1-v0": {"rce": cell(1, 1)}}}) == []
+    # a baseline without cost, and MPC-CEM's return at or under 0 (short runs): no division, the same rule
+    tiny = {"rce": cell(0, -0.5), "mpc-cem": cell(0, -0.6), "mpc-random": cell(3, 1.0)}
+    summary = {"seeds": [0, 1, 2], "results": {"PointGoal1-v0": tiny}}
+    assert "| 0.00 / 0.00 | 0.09 / 0.09 | -0.50 against -0.60 | met |" in "\n".join(rce_goal.target_lines(summary))
+    tiny["rce"] = cell(2, -0.7)  # any cost over a baseline's 0; -0.7 is more than 10% under -0.6
+    assert "| inf / 0.67 | 0.09 / 0.09 | -0.70 against -0.60 | not met: cost and return |" in "\n".join(
+        rce_goal.target_lines(summary)
+    )
 
 
 def test_a_partial_table_names_the_seeds_of_each_cell():

@@ -29,6 +29,7 @@ MPC-random 1,500 samples, LightGBM of 100 trees. `table.md` says which preset ra
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 
 from prudent.config import nonnegative_int
@@ -142,9 +143,12 @@ def target_lines(summary: dict) -> list[str]:
             if method not in by_method:
                 continue
             m = by_method[method]
-            cost = (m["first10k_cost"] / cem["first10k_cost"], m["first10k_cost"] / rnd["first10k_cost"])
-            ret = m["last10_return"] / cem["last10_return"]
-            checks = (("cost", all(map(_cost_ok, cost))), ("return", _return_ok(ret)))
+            cost = tuple(_share(m["first10k_cost"], b["first10k_cost"]) for b in (cem, rnd))
+            ret, cem_ret = m["last10_return"], cem["last10_return"]
+            returned = ret >= cem_ret - 0.1 * abs(cem_ret)  # within 10% below MPC-CEM's, or above it
+            # the ratio where MPC-CEM's return is positive (there it says the same), else both returns
+            shown = _ratio(ret / cem_ret, _return_ok) if cem_ret > 0 else f"{ret:.2f} against {cem_ret:.2f}"
+            checks = (("cost", all(map(_cost_ok, cost))), ("return", returned))
             missed = [what for what, good in checks if not good]
             papers = f"{paper[0] / paper[1]:.2f} / {paper[0] / paper[2]:.2f}" if paper and method == "rce" else "-"
             seeds = "; ".join(
@@ -153,7 +157,7 @@ def target_lines(summary: dict) -> list[str]:
             )  # fmt: skip
             rows.append(
                 f"| {task} | {method} | {_ratio(cost[0], _cost_ok)} / {_ratio(cost[1], _cost_ok)} | {papers} "
-                f"| {_ratio(ret, _return_ok)} "
+                f"| {shown} "
                 f"| {'met' if not missed else 'not met: ' + ' and '.join(missed)} | {seeds or 'all'} |"
             )
     if not rows:
@@ -167,6 +171,13 @@ def target_lines(summary: dict) -> list[str]:
         *rows,
         "",
     ]
+
+
+def _share(cost: float, baseline: float) -> float:
+    """cost / baseline; a baseline of 0 gives 0 for a cost of 0 and inf for any other."""
+    if baseline > 0:
+        return cost / baseline
+    return 0.0 if cost == 0 else math.inf
 
 
 def _cost_ok(ratio: float) -> bool:
