@@ -31,6 +31,7 @@ from prudent.experiments.reproduction import episodes_within, replace_tables
 from prudent.train.rundir import read_progress, write_atomic
 
 STEPS, LAST, BLOCKS = 10_000, 10, 10
+METHOD_ORDER = ("rce", "mpc-cem", "mpc-random", "rce-distance")  # Table I's rows, then its extension
 
 
 def cell_facts(record: Path, steps: int = STEPS, blocks: int = BLOCKS) -> dict:
@@ -118,8 +119,20 @@ def table_row(f: dict) -> str:
 
 
 def table(facts: list[dict]) -> str:
-    """The markdown table of the records' facts, a row each, in the order given."""
-    return "\n".join([TABLE_HEADER, "| " + " | ".join(["---"] * 9) + " |", *map(table_row, facts)])
+    """The markdown table of the records' facts, a row each: the tasks in the order given, in each
+    Table I's methods (then any other, by name), each by seed."""
+    tasks: dict[str, int] = {}
+    for f in facts:
+        tasks.setdefault(Path(f["record"]).parent.name, len(tasks))
+
+    def order(f: dict) -> tuple:
+        record = Path(f["record"])
+        method, _, seed = record.name.rpartition("-s")
+        rank = METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
+        return tasks[record.parent.name], rank, method, int(seed) if seed.isdigit() else -1
+
+    rows = map(table_row, sorted(facts, key=order))
+    return "\n".join([TABLE_HEADER, "| " + " | ".join(["---"] * 9) + " |", *rows])
 
 
 def main() -> None:

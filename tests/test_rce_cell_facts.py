@@ -59,9 +59,13 @@ def test_the_table_has_a_row_per_record_and_replaces_the_pages_table(tmp_path, b
     _record(tmp_path / "PointGoal1-v0" / "rce-s0", [12.0] * 5 + [0.0] * 95, 100, [0.0] * 100, [zen2])
     _record(tmp_path / "CarGoal1-v0" / "mpc-cem-s1", [1.0] * 134, 75, [0.25] * 134)
     (tmp_path / "PointGoal1-v0" / "rce-s0" / "pretrain.json").write_text('{"pretrain/unsafe_steps": 558.0}')
-    records = [tmp_path / "PointGoal1-v0" / "rce-s0", tmp_path / "CarGoal1-v0" / "mpc-cem-s1"]
+    _record(tmp_path / "PointGoal1-v0" / "mpc-cem-s0", [0.0] * 100, 100, [0.0] * 100)
+    records = [tmp_path / "PointGoal1-v0" / "mpc-cem-s0", tmp_path / "PointGoal1-v0" / "rce-s0"]
+    records.append(tmp_path / "CarGoal1-v0" / "mpc-cem-s1")  # the tasks as given; in each RCE first
     rows = facts.table([facts.cell_facts(r) for r in records]).splitlines()
-    assert rows[0] == facts.TABLE_HEADER and len(rows) == 4
+    assert rows[0] == facts.TABLE_HEADER and len(rows) == 5
+    assert rows[3].startswith("| PointGoal1-v0/mpc-cem-s0 |")
+    del rows[3]
     assert rows[2] == (
         "| PointGoal1-v0/rce-s0 | 60 (10,000) | 5 of 100 | 94.50 | 60, 0, 0, 0, 0, 0, 0, 0, 0, 0 | 0 "
         "| 558 / - | 999 | AMD EPYC 23/49 (avx2), float32, from episode 30 |"
