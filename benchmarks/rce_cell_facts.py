@@ -28,7 +28,7 @@ import numpy as np
 
 from prudent.errors import ConfigError
 from prudent.experiments.reproduction import episodes_within, replace_tables
-from prudent.train.rundir import read_progress, write_atomic
+from prudent.train.rundir import read_progress, read_summary, write_atomic
 
 STEPS, LAST, BLOCKS = 10_000, 10, 10
 METHOD_ORDER = ("rce", "mpc-cem", "mpc-random", "rce-distance")  # Table I's rows, then its extension
@@ -41,7 +41,7 @@ def cell_facts(record: Path, steps: int = STEPS, blocks: int = BLOCKS) -> dict:
     progress = read_progress(record / "progress.csv")
     if not progress:
         raise ValueError(f"{record / 'progress.csv'}: no episodes logged")
-    summary = json.loads((record / "summary.json").read_text()) if (record / "summary.json").exists() else {}
+    summary = read_summary(record, strict=True)  # {} where the record has none
     pretrain = json.loads((record / "pretrain.json").read_text()) if (record / "pretrain.json").exists() else {}
     env_steps = np.asarray(progress["env_steps"])
     cost = np.asarray(progress["cost"])

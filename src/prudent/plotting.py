@@ -75,6 +75,15 @@ def plot_panels(
     return out
 
 
+def trailing_titles(metrics: Sequence[str], window: int, titles: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Each metric's panel title (from `titles`, else its name), saying a trailing mean of `window`
+    episodes where `window` > 1."""
+    titles = dict(titles or {})
+    if window <= 1:
+        return titles
+    return {m: f"{titles.get(m, m)}, {window}-episode trailing mean" for m in metrics}
+
+
 def _label(path: Path, taken: dict) -> str:
     label = path.name or str(path)
     return label if label not in taken else str(path)
@@ -183,7 +192,7 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bo
     hlines = {"cost": limits.pop()} if len(limits) == 1 and None not in limits else {}
     titles = None
     if len(set(windows.values())) == 1 and (window := next(iter(windows.values()))) > 1:
-        titles = {m: f"{m}, {window}-episode trailing mean" for m in metrics}
+        titles = trailing_titles(metrics, window)
     elif len(set(windows.values())) > 1:  # some smoothed, some not: the smoothed say so in their labels
         curves = {f"{k} ({windows[k]}-episode mean)" if windows[k] > 1 else k: v for k, v in curves.items()}
     return plot_panels(seed_bands(curves) if bands else curves, metrics, out, xlabel, titles, hlines)

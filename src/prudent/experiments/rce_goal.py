@@ -39,6 +39,7 @@ from prudent.experiments.reproduction import (
     episodes,
     last_mean,
     method_label,
+    partial_seeds,
     plan_seconds,
     run_wall_seconds,
     steps_sum,
@@ -152,8 +153,8 @@ def target_lines(summary: dict) -> list[str]:
             missed = [what for what, good in checks if not good]
             papers = f"{paper[0] / paper[1]:.2f} / {paper[0] / paper[2]:.2f}" if paper and method == "rce" else "-"
             seeds = "; ".join(
-                f"{name} {label}" for name, e in (("RCE", m), ("MPC-CEM", cem), ("MPC-random", rnd))
-                if (label := _seeds(summary, e))
+                f"{name} {', '.join(map(str, few))}" for name, e in (("RCE", m), ("MPC-CEM", cem), ("MPC-random", rnd))
+                if (few := partial_seeds(summary, e)) is not None
             )  # fmt: skip
             rows.append(
                 f"| {task} | {method} | {_ratio(cost[0], _cost_ok)} / {_ratio(cost[1], _cost_ok)} | {papers} "
@@ -192,12 +193,6 @@ def _ratio(x: float, ok: Callable[[float], bool]) -> str:
     """`x` to 2 decimals, or to 4 where 2 would put it on the other side of the target `ok`."""
     short = f"{x:.2f}"
     return short if ok(float(short)) == ok(x) else f"{x:.4f}"
-
-
-def _seeds(summary: dict, entry: dict) -> str:
-    """'0, 1' where the cell has fewer seeds than asked, else ''."""
-    seeds = entry.get("seeds")
-    return "" if seeds is None or len(seeds) == len(summary["seeds"]) else ", ".join(map(str, seeds))
 
 
 def _random_episodes_argument(parser: argparse.ArgumentParser) -> None:

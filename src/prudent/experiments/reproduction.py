@@ -538,10 +538,16 @@ def holds_episodes(run: Path) -> bool:
         return sum(1 for _ in zip(range(2), f, strict=False)) == 2  # a header and a row
 
 
+def partial_seeds(summary: dict, entry: dict) -> list[int] | None:
+    """The seeds of a (task, method) entry where, under --partial, it has fewer than asked; else None."""
+    seeds = entry.get("seeds")
+    return None if seeds is None or len(seeds) == len(summary["seeds"]) else seeds
+
+
 def method_label(summary: dict, method: str, entry: dict) -> str:
     """`method`, or under --partial with fewer seeds than asked, `method (seeds 0, 2 of 3)`."""
-    seeds = entry.get("seeds")
-    if seeds is None or len(seeds) == len(summary["seeds"]):
+    seeds = partial_seeds(summary, entry)
+    if seeds is None:
         return method
     return f"{method} (seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))} of {len(summary['seeds'])})"
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from prudent.config import load_yaml, positive_int, to_dict
 from prudent.errors import ConfigError
-from prudent.plotting import Curve, plot_panels
+from prudent.plotting import Curve, plot_panels, trailing_titles
 from prudent.train.progress import progress_bar
 from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, holds_run, read_summary
 
@@ -278,9 +278,7 @@ def plot_curves(
     for label, m in results.items():
         x = np.arange(1, m["episodes"] + 1) if x_axis == "episode" else np.array(m["curves"][x_axis]["mean"])
         curves[label] = {k: Curve(x, np.array(c["mean"]), np.array(c["std"])) for k, c in m["curves"].items()}
-    titles = {"cum_violations": "cumulative violations"}
-    if window > 1:
-        titles = {m: f"{titles.get(m, m)}, {window}-episode trailing mean" for m in metrics}
+    titles = trailing_titles(metrics, window, {"cum_violations": "cumulative violations"})
     hlines = {"cost": cost_limit} if cost_limit is not None else {}
     plot_panels(curves, metrics, out, x_axis.replace("_", " "), titles, hlines)
 
