@@ -275,6 +275,8 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     landed = partial["results"]["HalfCheetahSafe-v0"]  # ppo-lag never ran: left out, the others kept
     assert list(landed) == ["cmbpo", "cpo"] and landed["cmbpo"]["seeds"] == [0] and partial["partial"]
     assert landed["cpo"]["env_steps"] == results["cpo"]["env_steps"]
+    cmbpo.REPRODUCTION.reproduce([*base, "--seeds", "2", "--methods", "cmbpo", "--summary-only", "--partial"])
+    assert "| HalfCheetahSafe-v0 @ 3000 | cmbpo (seed 0 of 2) | 2000 |" in (tmp_path / "table.md").read_text()
     with pytest.raises(ValueError, match="use it with --summary-only"):
         cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo", "--partial"])
     with pytest.raises(ValueError, match="2 run"):  # nothing has landed at all: no table to write

@@ -30,6 +30,7 @@ from prudent.experiments.reproduction import (
     episodes,
     final,
     last_mean,
+    method_label,
     run_wall_seconds,
 )
 from prudent.experiments.sweep import invocation_line, overrides_note, seeds_label
@@ -202,7 +203,8 @@ def table(summary: dict) -> list[str]:
             sec = m["epoch_seconds"]
             seconds = f"{sec['fit']:.1f}, {sec['rollout']:.1f}, {sec['update']:.1f}" if sec else "-"
             lines.append(
-                f"| {task} @ {target} | {method} | {m['env_steps']:.0f} | {m['last10_return']:.1f} "
+                f"| {task} @ {target} | {method_label(summary, method, m)} | {m['env_steps']:.0f} "
+                f"| {m['last10_return']:.1f} "
                 f"| {m['last10_cost']:.1f} | {m['violations']:.1f} | {ours} / {paper.get(method, '-')} | {steps} "
                 f"| {halfway} | {seconds} | {m['run_wall_s']:.0f} |"
             )
