@@ -16,6 +16,7 @@ from prudent.cli import main
 from prudent.planning import precision
 
 DATA = Path(__file__).resolve().parent / "data" / "reproductions"
+ROOT = Path(__file__).resolve().parents[1]
 TINY_MPC = [
     "--set", "agent.dynamics.hidden=[16]",
     "--set", "agent.dynamics.max_epochs=2",
@@ -153,6 +154,26 @@ def test_a_trailing_mean_averages_each_run_over_its_last_window_episodes():
     # costs are 5 and 9 (summed 14 over its 200 steps), its cost curve 5 and 7
     rce = json.loads((DATA / "rce-goal" / "summary.json").read_text())["results"]["PointGoal1-v0"]["rce"]
     assert rce["first10k_cost"] == 14.0 and rce["curves"]["cost"]["mean"] == [5.0, 7.0]
+
+
+def test_the_curves_trailing_mean_leaves_running_totals_as_logged():
+    import numpy as np
+
+    from prudent.experiments import cmbpo
+    from prudent.experiments.reproduction import _measure
+    from prudent.plotting import trailing_titles
+    from prudent.train.rundir import read_progress
+
+    titles = trailing_titles(["cost", "cum_violations"], 10, {"cum_violations": "cumulative violations"})
+    assert titles == {"cost": "cost, 10-episode trailing mean", "cum_violations": "cumulative violations"}
+    # a committed baseline run with 409 violations: its cost curve smoothed, its running count not
+    run = ROOT / "docs/results/cmbpo/records/HalfCheetahSafe-v0/ppo-lag-s0"
+    logged = read_progress(run / "progress.csv")
+    curves = _measure(cmbpo.REPRODUCTION, [run], "ppo-lag", "HalfCheetahSafe-v0")["curves"]
+    assert cmbpo.REPRODUCTION.curve_window == 10
+    np.testing.assert_allclose(curves["cum_violations"]["mean"], logged["cum_violations"])
+    np.testing.assert_allclose(curves["cost"]["mean"][9], np.mean(logged["cost"][:10]))
+    assert not np.allclose(curves["cost"]["mean"], logged["cost"])
 
 
 def test_the_target_rows_judge_rces_cost_against_each_baseline_and_its_return_against_mpc_cems():

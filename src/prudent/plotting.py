@@ -75,13 +75,19 @@ def plot_panels(
     return out
 
 
+def is_cumulative(metric: str) -> bool:
+    """Whether a progress column is a running total (`cum_violations`): never trailing-averaged."""
+    return metric.startswith("cum_")
+
+
 def trailing_titles(metrics: Sequence[str], window: int, titles: Mapping[str, str] | None = None) -> dict[str, str]:
     """Each metric's panel title (from `titles`, else its name), saying a trailing mean of `window`
-    episodes where `window` > 1."""
+    episodes where `window` > 1 and the metric is not a running total."""
     titles = dict(titles or {})
     if window <= 1:
         return titles
-    return {m: f"{titles.get(m, m)}, {window}-episode trailing mean" for m in metrics}
+    return {m: titles.get(m, m) if is_cumulative(m) else f"{titles.get(m, m)}, {window}-episode trailing mean"
+            for m in metrics}  # fmt: skip
 
 
 def _label(path: Path, taken: dict) -> str:

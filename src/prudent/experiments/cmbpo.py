@@ -244,6 +244,7 @@ REPRODUCTION = Reproduction(
         "run_wall_s": run_wall_seconds,
     },
     curves=("return", "cost", "cum_violations"),
+    curve_window=WINDOW,  # Table I's window: single episodes swing by thousands (a gait flips, the box is hit)
     table=table,
     presets=PRESETS,
     default_preset="cpu",

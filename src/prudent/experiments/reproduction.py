@@ -61,6 +61,7 @@ from prudent.experiments.sweep import (
     sweep_overrides,
     trailing_mean,
 )
+from prudent.plotting import is_cumulative
 from prudent.train.rundir import RECORD_FILES, copy_record, read_progress, write_atomic, write_json
 
 
@@ -524,7 +525,7 @@ def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str, cut: C
     columns = {k: np.array([r[k][:n] for r in raw]) for k in needed if k in raw[0]}
     runs = Runs(columns, raw, dirs, task)
     entry = {name: fn(runs) for name, fn in rep.measures.items()}
-    window = {k: rep.curve_window if k in rep.curves else 1 for k in curves}  # never the x axis
+    window = {k: rep.curve_window if k in rep.curves and not is_cumulative(k) else 1 for k in curves}  # nor the x axis
     entry["curves"] = curve_stats({k: trailing_mean(columns[k], window[k]) for k in curves})
     return entry
 
