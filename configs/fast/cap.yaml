@@ -6,7 +6,7 @@
 # float32 under 8 fresh independent draws and applied only if its mean cost plus two standard
 # errors is within the threshold (else the best such elite). Measured on frozen
 # HalfCheetahVelocity CAP models at fixed states at this preset's planner (size B, horizon 30;
-# docs/results/planner-bench.md, "Round 6"), chosen on tuning states and reported on fresh ones
+# docs/results/planner-bench.md, "Size B on CAP", round 6), chosen on tuning states and reported on fresh ones
 # of another model: no feasible plan lost (60 of 60 feasible, the float32 reference 54), planned
 # return +1.7%, 15x less time a decision than the paper's planner in float32 (0.09 of its model
 # FLOPs; in bfloat16 on AVX-512 BF16, float32 where `auto` keeps it). On a second model (training
