@@ -27,11 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from prudent.errors import ConfigError
+from prudent.experiments.rce_goal import METHODS
 from prudent.experiments.reproduction import episodes_within, replace_tables
 from prudent.train.rundir import read_progress, read_summary, write_atomic
 
 STEPS, LAST, BLOCKS = 10_000, 10, 10
-METHOD_ORDER = ("rce", "mpc-cem", "mpc-random", "rce-distance")  # Table I's rows, then its extension
+METHOD_ORDER = (*METHODS, "rce-distance")  # Table I's rows, then its extension
 
 
 def cell_facts(record: Path, steps: int = STEPS, blocks: int = BLOCKS) -> dict:
