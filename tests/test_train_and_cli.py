@@ -295,11 +295,13 @@ def test_plot_of_an_experiment_against_env_steps_draws_them_and_says_its_trailin
     np.testing.assert_allclose(drawn["curves"]["rce"]["cost"].x, [75, 150])  # not the episodes 1, 2
     assert drawn["xlabel"] == "env steps" and drawn["titles"] == {"cost": "cost, 10-episode trailing mean"}
     (tmp_path / "run").mkdir()  # beside a run's raw log, the smoothed curves say so in their labels
-    (tmp_path / "run" / "progress.csv").write_text("env_steps,episode,cost\n100,1,2.0\n")
+    (tmp_path / "run" / "progress.csv").write_text("env_steps,episode,cost,cum_violations\n100,1,2.0,0\n")
     write_json(tmp_path / "run" / "summary.json", {"cost_limit": 10.0})
     args = ["plot", str(tmp_path / "exp"), str(tmp_path / "run"), "--metrics", "cost", "--out", str(tmp_path / "c.png")]
     assert main(args) == 0
-    assert set(drawn["curves"]) == {"exp:rce (10-episode mean)", "run"} and drawn["titles"] is None
+    assert set(drawn["curves"]) == {"exp:rce (10-episode mean)", "run"} and drawn["titles"] == {}
+    assert main([*args[:4], "cost,cum_violations", *args[5:]]) == 0  # a running total's panel is never smoothed
+    assert drawn["titles"] == {"cum_violations": "cum_violations, every curve as logged"}
 
 
 def test_plot_bands_group_the_seeds_of_a_run_and_cut_them_to_the_shortest(tmp_path, monkeypatch):

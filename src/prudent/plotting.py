@@ -199,6 +199,7 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bo
     titles = None
     if len(set(windows.values())) == 1 and (window := next(iter(windows.values()))) > 1:
         titles = trailing_titles(metrics, window)
-    elif len(set(windows.values())) > 1:  # some smoothed, some not: the smoothed say so in their labels
+    elif len(set(windows.values())) > 1:  # some smoothed, some not: the smoothed say so in their labels,
         curves = {f"{k} ({windows[k]}-episode mean)" if windows[k] > 1 else k: v for k, v in curves.items()}
+        titles = {m: f"{m}, every curve as logged" for m in metrics if is_cumulative(m)}  # and running totals
     return plot_panels(seed_bands(curves) if bands else curves, metrics, out, xlabel, titles, hlines)

@@ -146,10 +146,10 @@ def target_lines(summary: dict) -> list[str]:
             m = by_method[method]
             cost = tuple(_share(m["first10k_cost"], b["first10k_cost"]) for b in (cem, rnd))
             ret, cem_ret = m["last10_return"], cem["last10_return"]
-            returned = ret >= cem_ret - 0.1 * abs(cem_ret)  # within 10% below MPC-CEM's, or above it
-            # the ratio where MPC-CEM's return is positive (there it says the same), else both returns
-            shown = _ratio(ret / cem_ret, _return_ok) if cem_ret > 0 else f"{ret:.2f} against {cem_ret:.2f}"
-            checks = (("cost", all(map(_cost_ok, cost))), ("return", returned))
+            # the ratio where MPC-CEM's return is positive (there the rule reads ratio >= 0.9), else both
+            shown = (_ratio(ret / cem_ret, lambda r: _return_ok(r, 1.0)) if cem_ret > 0
+                     else f"{ret:.2f} against {cem_ret:.2f}")  # fmt: skip
+            checks = (("cost", all(map(_cost_ok, cost))), ("return", _return_ok(ret, cem_ret)))
             missed = [what for what, good in checks if not good]
             papers = f"{paper[0] / paper[1]:.2f} / {paper[0] / paper[2]:.2f}" if paper and method == "rce" else "-"
             seeds = "; ".join(
@@ -185,8 +185,9 @@ def _cost_ok(ratio: float) -> bool:
     return ratio <= 1 / 3
 
 
-def _return_ok(ratio: float) -> bool:
-    return ratio >= 0.9
+def _return_ok(ret: float, cem_ret: float) -> bool:
+    """RCE's return `ret` within 10% below MPC-CEM's `cem_ret`, or above it (either sign)."""
+    return ret >= cem_ret - 0.1 * abs(cem_ret)
 
 
 def _ratio(x: float, ok: Callable[[float], bool]) -> str:
