@@ -248,6 +248,12 @@ def test_records_stand_in_for_runs_a_new_machine_lacks_and_are_copied_as_each_ru
     job = ("ToyPointHazard-v0", "pets", 0, 2, tmp_path / "a" / "runs" / "pets-s0", [])
     assert sweep.job_done(job, records / "pets-s0") and not sweep.job_done(job)
     assert not sweep.job_done((*job[:3], 3, *job[4:]), records / "pets-s0")  # 2 episodes do not hold a budget of 3
+    held = (records / "pets-s0" / "progress.csv").read_text()
+    (tmp_path / "a" / "runs" / "pets-s0").mkdir(parents=True)  # a run here behind its finished record
+    (tmp_path / "a" / "runs" / "pets-s0" / "progress.csv").write_text("".join(held.splitlines(True)[:2]))
+    table = mpc_toy.REPRODUCTION.reproduce([*argv, "--summary-only", "--out", str(tmp_path / "a")])
+    assert _masked(table["results"]) == _masked(first["results"])  # measured from the record, not the short run
+    assert (records / "pets-s0" / "progress.csv").read_text() == held  # which is not copied over it
 
 
 def test_a_runs_record_is_copied_when_it_ends_before_a_later_run_fails(tmp_path, monkeypatch):

@@ -408,13 +408,14 @@ def _run_or_summarise(
     record as it ends, or with --summary-only check what holds episodes. Returns the wall time,
     the run folders with no episodes (--summary-only --partial) and {run folder: its record} for
     the runs measured from their records."""
+    # a finished record stands in for a run not done here: it is measured, and never copied over
+    recorded = _finished_records(jobs, records, runs) if records is not None and not args.from_records else {}
     if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
-        missing = [job[4] for job in jobs if not holds_episodes(job[4])]
+        missing = [job[4] for job in jobs if job[4] not in recorded and not holds_episodes(job[4])]
         if len(missing) == len(jobs) or (missing and not args.partial):
             hint = "" if args.partial else " (--partial: summarise the runs that have)"
             raise ConfigError(f"--summary-only: {len(missing)} run(s) hold no episodes yet, e.g. {missing[0]}{hint}")
-        return 0.0, missing, {}
-    recorded = _finished_records(jobs, records, runs) if records is not None else {}
+        return 0.0, missing, recorded
     on_done = None if records is None else (lambda d: copy_record(d, _record_of(d, records, runs)))
     to_run = [job for job in jobs if job[4] not in recorded]
     wall = run_jobs(to_run, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args), on_done)
