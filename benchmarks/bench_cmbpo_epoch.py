@@ -60,7 +60,7 @@ def time_epoch(overrides: list[str], rows: int) -> dict:
     agent.dynamics.fit(*(torch.as_tensor(agent.archive[k]) for k in ("obs", "act", "next_obs", "reward")), max_epochs=1)
     fit = time.perf_counter() - start
     start = time.perf_counter()
-    rollouts = agent._model_rollouts(cfg.batch_size - n_real)
+    rollouts, _ = agent._model_rollouts(cfg.batch_size - n_real)
     rollout = time.perf_counter() - start
     start = time.perf_counter()
     agent._policy_update(rollouts)

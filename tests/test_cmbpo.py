@@ -127,21 +127,48 @@ def test_a_truncated_rollout_is_bootstrapped_with_the_values_a_terminated_one_is
 
 def test_boltzmann_start_states_favour_the_epochs_of_similar_policies():
     agent = _agent(["agent.kl_states=50"])
-    base = agent.policy.distribution(agent.obs_norm.normalize(torch.zeros(1, 20)))
-    mean, std = base.mean[0].detach().numpy(), base.stddev[0].detach().numpy()
     # epoch e acted with its mean shifted by s_e std in one dimension: KL(now || e) = s_e^2 / 2
-    shifts = {0: 0.0, 1: 1.0, 2: 2.0}
+    # epoch 3 acted with twice the std in that dimension: KL(now || 3) = log 2 + 1/8 - 1/2 (0.32; the
+    # reverse KL, 0.81, would weigh it below epoch 1)
+    shifts, scales = {0: 0.0, 1: 1.0, 2: 2.0, 3: 0.0}, {3: 2.0}
     for e, shift in shifts.items():
-        for i in range(100 * (e + 1)):  # epochs of 100, 200 and 300 samples: weights are per epoch
-            obs = np.zeros(20, np.float32)
-            obs[0] = e  # tells the epochs apart
-            m = mean.copy()
+        obs = np.zeros(20, np.float32)
+        obs[0] = e  # tells the epochs apart
+        now = agent.policy.distribution(agent.obs_norm.normalize(torch.as_tensor(obs)[None]))
+        mean, std = now.mean[0].detach().numpy(), now.stddev[0].detach().numpy()
+        for i in range(100 * (e + 1)):  # epochs of 100-400 samples: weights are per epoch
+            m, sd = mean.copy(), std.copy()
             m[0] += shift * std[0]
-            agent.archive.add(obs=obs, act=np.zeros(6), reward=0.0, next_obs=obs, epoch=e, mean=m, std=std)
+            sd[0] *= scales.get(e, 1.0)
+            agent.archive.add(obs=obs, act=np.zeros(6), reward=0.0, next_obs=obs, epoch=e, mean=m, std=sd)
     picked = agent._boltzmann_starts(20_000)[:, 0].round().long()
-    freq = torch.bincount(picked, minlength=3).double() / 20_000
-    expected = boltzmann_weights(np.array([s**2 / 2 for s in shifts.values()]), 2.0)
+    freq = torch.bincount(picked, minlength=4).double() / 20_000
+    expected = boltzmann_weights(np.array([0.0, 0.5, 2.0, math.log(2) + 1 / 8 - 1 / 2]), 2.0)
     np.testing.assert_allclose(freq.numpy(), expected, atol=0.015)
+
+
+def test_model_rollouts_stop_at_the_wanted_samples_and_always_measure_the_uncertainty():
+    agent = _agent()  # 200 starts a batch; rows alternate KL 1 and 0.5 a step against d_H 3.5: 3 and 7 steps kept
+    agent.limits = {"kl_limit": 3.5}
+    agent._boltzmann_starts = lambda n: torch.zeros(n, 2)
+    agent.rollout = lambda starts, step_limit: branched_rollouts(
+        _fake_step(torch.tensor([1.0, 0.5]).repeat(len(starts) // 2)), _policy, starts, 10,
+        lambda s, a, s2: torch.zeros(len(s)), lambda s2: torch.zeros(len(s2), dtype=torch.bool),
+        kl_limit=agent.limits["kl_limit"],
+    )  # fmt: skip
+    out, kl = agent._model_rollouts(1502)
+    assert [r.samples for r in out] == [1000, 503]  # the second batch cut to its first 101 rollouts
+    assert out[1].obs.shape[1] == 101
+    assert kl == pytest.approx((4 * 1.0 + 8 * 0.5) / 12)  # over every queried step, the crossing ones included
+    out, kl = agent._model_rollouts(0)  # an all-real batch still probes the model: alpha can come down again
+    assert out == [] and kl == pytest.approx(8 / 12)
+
+
+def test_cmbpo_refuses_the_on_policy_loops_batch_keys_it_would_ignore():
+    from prudent.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"num_envs: 4 would be ignored; set batch_size"):
+        resolve_config("cmbpo", "HalfCheetahSafe-v0", overrides=["agent.num_envs=4"])
 
 
 def test_cmbpo_trains_end_to_end_and_resumes_exactly(tmp_path):
@@ -152,7 +179,8 @@ def test_cmbpo_trains_end_to_end_and_resumes_exactly(tmp_path):
     updates = [i for i, e in enumerate(rows["policy_epoch"]) if not math.isnan(e)]
     assert len(updates) >= 2  # the exploration (400 steps), then epochs of 900 and fewer real samples
     assert rows["real_samples"][updates[0]] == 900 and 0 < rows["rollout_length"][updates[0]] <= 35
-    assert rows["samples"][updates[0]] >= 0.99 * (3000 - 900)  # the batch's model samples
+    assert 3000 - 900 <= rows["samples"][updates[0]] < 3000 - 900 + 35  # B - n_k, at most one rollout over
+    assert np.nansum(rows["policy_updates"]) == np.nanmax(rows["policy_epoch"])  # every epoch's metrics are logged
     cfg4, _ = resolve_config("cmbpo", "HalfCheetahSafe-v0", overrides=[*TINY, "episodes=6"])
     train(tmp_path / "part", cfg4, agent_cfg, progress=False)
     train(tmp_path / "part", cfg, agent_cfg, resume=True, progress=False)
@@ -287,10 +315,13 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     assert going["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 1600
     config = (tmp_path / "runs" / "HalfCheetahSafe-v0" / "cpo-s0" / "config.yaml").read_text()
     assert "cost_gamma: 0.97" in config and "num_envs: 4" in config  # the cpu preset's baseline settings
-    longer = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--episodes", "10", "--mf-episodes", "100",
-                                           "--mf-steps", "2000", *small])  # fmt: skip
+    budget = ["--episodes", "10", "--mf-episodes", "100", "--mf-steps", "2000"]
+    longer = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", *budget, *small])
     assert longer["results"]["HalfCheetahSafe-v0"]["cpo"]["env_steps"] == 2000  # the step budget ends the run
-    assert longer["model_free_steps"] == 2000 and "max_env_steps=2000" not in longer["overrides"]["cmbpo"]
+    both = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", *budget, "--summary-only"])
+    assert both["model_free_steps"] == 2000 and "max_env_steps=2000" not in both["overrides"]["cmbpo"]
+    with pytest.raises(ValueError, match="steps_per_update: 800 would be ignored"):  # CMBPO's batch is batch_size
+        cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", *budget, *small])
 
 
 def test_predict_step_is_the_elites_mean_reward_and_the_known_cost_there():

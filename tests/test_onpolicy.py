@@ -150,6 +150,16 @@ def test_lagrange_multiplier_rises_over_the_limit_and_falls_to_zero_under_it(pid
     assert falling[-1] == 0.0 and min(falling) >= 0.0
 
 
+def test_the_updates_between_two_episodes_merge_into_its_row_and_none_is_dropped():
+    from prudent.agents.base import merge_update_metrics
+
+    updates = [{"loss": 1.0, "train/policy_epoch": 3.0, "time/fit_s": 2.0}, {"loss": 3.0, "train/policy_epoch": 4.0}]
+    merged = merge_update_metrics(updates, last=("train/policy_epoch",), count="train/policy_updates")
+    assert merged == {"loss": 2.0, "train/policy_epoch": 4.0, "time/fit_s": 2.0, "train/policy_updates": 2.0}
+    assert merge_update_metrics(updates) == {"loss": 2.0, "train/policy_epoch": 3.5, "time/fit_s": 2.0}
+    assert merge_update_metrics([]) == {}
+
+
 def test_constraint_estimate_follows_finished_episodes_when_batches_are_shorter_than_one():
     """25-step batches, 60-step episodes: J_c of the batches comes from the episodes that ended
     (discounted by 0.99), the multiplier moves only when one did."""

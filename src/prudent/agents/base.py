@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -53,3 +56,19 @@ class Agent(Protocol):
         ...
 
     def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+def merge_update_metrics(
+    updates: Sequence[Mapping[str, float]], last: Sequence[str] = (), count: str | None = None
+) -> dict[str, float]:
+    """The metrics of the updates since the last episode as the episode's one row: each metric's
+    mean over the updates that report it, those in `last` the latest value, and `count` (where
+    given) the number of updates that report `last[0]`. {} for no updates."""
+    keys = dict.fromkeys(k for m in updates for k in m)  # in first-seen order
+    merged = {k: float(np.mean([m[k] for m in updates if k in m])) for k in keys}
+    for k in last:
+        if k in merged:
+            merged[k] = next(m[k] for m in reversed(updates) if k in m)
+    if count is not None and last and (n := sum(last[0] in m for m in updates)):
+        merged[count] = float(n)
+    return merged

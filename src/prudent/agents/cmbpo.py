@@ -9,17 +9,19 @@ steps is in (the first quota is `exploration_steps` of pi_0), it
    all real data when `train_every` new real steps arrived; after the first fit it calibrates the
    uncertainty limits from h_0-step rollouts of 5000 archive states: KL_0 their mean per-step
    D^E_KL (Eq. 11), d_H = h_0 KL_0 (Eq. 13's limit), d_m = (1 - alpha_0) KL_0 (Eq. 12's);
-2. generates B - n_k model samples by branched rollouts of pi_k (`prudent.models.branched`) from
-   archive states, epoch e of the archive drawn with probability ~ exp(-beta KL(pi_k || pi_e))
-   (the paper's Boltzmann start states, KL over up to `kl_states` states per epoch);
+2. generates B - n_k model samples (at most one rollout's length more) by batches of branched
+   rollouts of pi_k (`prudent.models.branched`) from archive states, the last batch cut to the
+   rollouts that reach B - n_k, epoch e of the archive drawn with probability
+   ~ exp(-beta KL(pi_k || pi_e)) (the paper's Boltzmann start states, KL over up to `kl_states`
+   states per epoch); at least one batch runs, also where n_k = B;
 3. computes reward and cost advantages by GAE on the real segment and on each rollout (a
    truncated one bootstrapped with the value functions), each source normalising its reward
-   advantages and centring its cost advantages, fits both critics, and takes a CPO step
-   (`prudent.agents.onpolicy.cpo`) on the union, the constraint's J_c the batch's mean cost per
-   step times the episode length (the authors' estimate);
+   advantages and centring its cost advantages (`normalize_advantages`), fits both critics, and
+   takes a CPO step (`prudent.agents.onpolicy.cpo`) on the union, the constraint's J_c the
+   batch's mean cost per step times the episode length (the authors' estimate);
 4. sets the next quota from Eq. 12: alpha = max(1 - d_m / KLbar_k, min_real / B), KLbar_k the mean
-   uncertainty of this epoch's model rollouts over every step the model was asked for (the one
-   that crossed Eq. 13's limit included, as the authors' code averages), n_{k+1} = alpha B.
+   uncertainty over every step the model was asked for in this epoch's batches (the one that
+   crossed Eq. 13's limit included, as the authors' code averages), n_{k+1} = alpha B.
    (`alpha_rule: kl_ratio` is the authors' code instead: alpha = alpha_0 KLbar_k / KL_0, at least
    min_real / B.)
 
@@ -32,6 +34,7 @@ bootstraps neither critic (the authors still bootstrap the cost critic there).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -40,9 +43,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from prudent.agents.base import EpisodeStats
+from prudent.agents.base import EpisodeStats, merge_update_metrics
 from prudent.agents.onpolicy.agent import actor_critic_state, fit_values, load_actor_critic_state
-from prudent.agents.onpolicy.core import GaussianPolicy, RunningNormalizer, ValueNet, gae, log_prob
+from prudent.agents.onpolicy.core import GaussianPolicy, OnPolicyConfig, RunningNormalizer, ValueNet, gae, log_prob
 from prudent.agents.onpolicy.cpo import CPOConfig, cpo_update
 from prudent.config import param
 from prudent.device import set_threads
@@ -66,6 +69,8 @@ CMBPO_MODEL = DynamicsConfig(
     max_epochs=10,
     patience=5,
 )
+
+UNUSED_ONPOLICY_KEYS = ("num_envs", "steps_per_update")  # the on-policy loop's; CMBPO's batch is its own
 
 
 @dataclass
@@ -106,6 +111,13 @@ class CMBPOConfig(CPOConfig):
 
     def check(self) -> None:
         super().check()
+        unused = [f"{f.name}: {getattr(self, f.name)}" for f in dataclasses.fields(OnPolicyConfig)
+                  if f.name in UNUSED_ONPOLICY_KEYS and getattr(self, f.name) != f.default]  # fmt: skip
+        if unused:
+            raise ConfigError(
+                f"CMBPO steps one env and sizes its batch by batch_size (real and model samples): "
+                f"{', '.join(unused)} would be ignored; set batch_size, alpha0 and min_real instead"
+            )
         if self.horizon_schedule and len(self.horizon_schedule) != 3:
             raise ConfigError(f"horizon_schedule takes [h_start, h_end, epochs], got {list(self.horizon_schedule)}")
         if self.min_real > self.batch_size:
@@ -207,7 +219,7 @@ class CMBPOAgent:
         self.quota = cfg.exploration_steps
         self.limits: dict[str, float] = {}  # kl0, kl_limit (d_H), kl_model_limit (d_m), after the first fit
         self.new_real = 0
-        self._metrics: dict[str, float] = {}
+        self._metrics: list[dict[str, float]] = []  # of each policy epoch since the last episode
         self._last_obs: np.ndarray | None = None
 
     # ----- acting -----------------------------------------------------------------------------
@@ -244,15 +256,16 @@ class CMBPOAgent:
         self.segment.append((np.asarray(obs, np.float32), raw, reward, cost, next_obs, terminated, terminated))
         self.new_real += 1
         if len(self.segment) >= self.quota:
-            self._metrics = self._finish_epoch()
+            self._metrics.append(self._finish_epoch())
 
     def update(self, episode: EpisodeStats) -> dict[str, float]:
         """A real episode ended: its last step ends a GAE segment. Returns the metrics of the
-        policy update since the last episode, if any."""
+        policy epochs since the last episode, if any: each the mean over the epochs that have it,
+        `train/policy_epoch` the last epoch and `train/policy_updates` how many there were."""
         if self.segment:
             self.segment[-1] = (*self.segment[-1][:6], True)
-        metrics, self._metrics = self._metrics, {}
-        return metrics
+        epochs, self._metrics = self._metrics, []
+        return merge_update_metrics(epochs, last=("train/policy_epoch",), count="train/policy_updates")
 
     # ----- one policy epoch -------------------------------------------------------------------
     def _finish_epoch(self) -> dict[str, float]:
@@ -267,12 +280,11 @@ class CMBPOAgent:
             self.quota = max(cfg.min_real, round(cfg.alpha0 * cfg.batch_size))
             return metrics
         start = time.perf_counter()
-        rollouts = self._model_rollouts(cfg.batch_size - len(self.segment))
+        rollouts, kl = self._model_rollouts(cfg.batch_size - len(self.segment))
         metrics["time/rollout_s"] = time.perf_counter() - start
         start = time.perf_counter()
         metrics.update(self._policy_update(rollouts))
         metrics["time/update_s"] = time.perf_counter() - start
-        kl = float(np.mean([r.mean_kl() for r in rollouts])) if rollouts else float("nan")
         alpha = self._next_alpha(kl)
         metrics.update(
             {
@@ -350,21 +362,30 @@ class CMBPOAgent:
         )
 
     @torch.no_grad()
-    def _model_rollouts(self, wanted: int) -> list[Rollouts]:
-        """Batches of branched rollouts of pi_k until `wanted` model samples (or a batch adds none)."""
-        cfg, out, samples = self.cfg, [], 0
+    def _model_rollouts(self, wanted: int) -> tuple[list[Rollouts], float]:
+        """Batches of branched rollouts of pi_k, the last cut to its first rollouts that bring the
+        model samples to `wanted` (at most one rollout's length over it), or fewer where a batch
+        adds none. At least one batch runs, so that KLbar is measured whatever `wanted` (an epoch of
+        real data alone must not end the model's use). Returns the rollouts and KLbar, the mean
+        uncertainty over every step the model was asked for in all batches run (NaN: none)."""
+        cfg, out, samples, kl_sum, kl_steps = self.cfg, [], 0, 0.0, 0
         schedule = cfg.horizon_schedule
         step_limit = None
         if schedule:
             h_start, h_end, span = schedule
             step_limit = round(h_start + (h_end - h_start) * min(1.0, (self.epoch - 1) / max(span, 1)))
-        while samples < 0.99 * wanted:
+        while True:
             batch = self.rollout(self._boltzmann_starts(cfg.rollout_starts), step_limit)
-            if batch.samples == 0:
+            kl_sum, kl_steps = kl_sum + float(batch.kl[batch.queried].sum()), kl_steps + int(batch.queried.sum())
+            if batch.samples == 0 or samples >= wanted:
                 break
+            enough = int(torch.searchsorted(batch.lengths.cumsum(0), wanted - samples))  # rollouts :enough+1 reach it
+            batch = batch.first(enough + 1)
             out.append(batch)
             samples += batch.samples
-        return out
+            if samples >= wanted:
+                break
+        return out, kl_sum / kl_steps if kl_steps else float("nan")
 
     # ----- the policy update --------------------------------------------------------------------
     def _advantages(self, obs, reward, cost, next_obs, terminated, done) -> tuple[np.ndarray, ...]:
@@ -396,7 +417,8 @@ class CMBPOAgent:
         if model:
             sources.append(tuple(np.concatenate(parts) for parts in zip(*model, strict=True)))
         for i, (o, a, adv, ret, cadv, cret) in enumerate(sources):  # each source normalises its own
-            sources[i] = (o, a, (adv - adv.mean()) / (adv.std() + 1e-8), ret, cadv - cadv.mean(), cret)
+            if self.cfg.normalize_advantages:
+                sources[i] = (o, a, (adv - adv.mean()) / (adv.std() + 1e-8), ret, cadv - cadv.mean(), cret)
         o, a, adv, ret, cadv, cret = (np.concatenate(parts) for parts in zip(*sources, strict=True))
         batch_cost = float(np.concatenate([cost, *(r.cost[r.valid].numpy() for r in rollouts)]).mean())
         obs_t = self.obs_norm.normalize(o)

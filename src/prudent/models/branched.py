@@ -17,6 +17,7 @@ terminating is truncated: its value is bootstrapped from its last next state.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -62,6 +63,10 @@ class Rollouts:
     @property
     def samples(self) -> int:
         return int(self.valid.sum())
+
+    def first(self, n: int) -> Rollouts:
+        """The first `n` rollouts (every field's columns :n)."""
+        return Rollouts(**{f.name: getattr(self, f.name)[:, :n] for f in dataclasses.fields(self)})
 
     def mean_kl(self) -> float:
         """The mean per-step uncertainty over the queried steps, the one that crossed Eq. 13's limit

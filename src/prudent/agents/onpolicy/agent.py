@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from prudent.agents.base import EpisodeStats
+from prudent.agents.base import EpisodeStats, merge_update_metrics
 from prudent.agents.onpolicy.core import (
     CategoricalPolicy,
     GaussianPolicy,
@@ -106,7 +106,7 @@ class OnPolicyAgent:
         self._clear()
         self._episode_costs: list[float] = []
         self._episode_lengths: list[int] = []
-        self._metrics: dict[str, float] = {}
+        self._metrics: list[dict[str, float]] = []  # of each update since the last episode
         self.updates = 0
 
     def _clear(self) -> None:
@@ -164,14 +164,14 @@ class OnPolicyAgent:
         ):
             self.rollout[key].append(np.asarray(value, np.float32))
         if len(self.rollout["obs"]) >= self.steps_per_env:
-            self._metrics = self._learn()
+            self._metrics.append(self._learn())
 
     def update(self, episode: EpisodeStats) -> dict[str, float]:
         """A finished real episode: its cost feeds the next update's constraint estimate."""
         self._episode_costs.append(episode.cost)
         self._episode_lengths.append(episode.length)
-        metrics, self._metrics = self._metrics, {}
-        return metrics
+        updates, self._metrics = self._metrics, []
+        return merge_update_metrics(updates)
 
     # ----- learning ---------------------------------------------------------------------------
     def _learn(self) -> dict[str, float]:
