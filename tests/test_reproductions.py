@@ -179,8 +179,8 @@ def test_the_curves_trailing_mean_leaves_running_totals_as_logged():
 def test_the_target_rows_judge_rces_cost_against_each_baseline_and_its_return_against_mpc_cems():
     from prudent.experiments import rce_goal
 
-    def cell(cost, ret, seeds=(0, 1, 2)):
-        return {"first10k_cost": cost, "last10_return": ret, "seeds": list(seeds)}
+    def cell(cost, ret, seeds=(0, 1, 2), steps=10_000):
+        return {"first10k_cost": cost, "last10_return": ret, "seeds": list(seeds), "steps_summed": steps}
 
     summary = {"seeds": [0, 1, 2], "results": {
         "PointGoal1-v0": {"rce": cell(30, 4.0), "mpc-cem": cell(100, 4.4), "mpc-random": cell(91, 3.0)},
@@ -204,6 +204,10 @@ def test_the_target_rows_judge_rces_cost_against_each_baseline_and_its_return_ag
     assert "| 0.00 / 0.00 | 0.09 / 0.09 | -0.50 against -0.60 | met |" in "\n".join(rce_goal.target_lines(summary))
     tiny["rce"] = cell(2, -0.7)  # any cost over a baseline's 0; -0.7 is more than 10% under -0.6
     assert "| inf / 0.67 | 0.09 / 0.09 | -0.70 against -0.60 | not met: cost and return |" in "\n".join(
+        rce_goal.target_lines(summary)
+    )
+    tiny["rce"] = cell(0, 1.0, steps=5_000)  # a seed still running (--partial): its cell sums fewer steps
+    assert "| - | 0.09 / 0.09 | - | not judged: summed over 5,000 / 10,000 / 10,000 steps |" in "\n".join(
         rce_goal.target_lines(summary)
     )
 

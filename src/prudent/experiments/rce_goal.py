@@ -151,16 +151,18 @@ def target_lines(summary: dict) -> list[str]:
                      else f"{ret:.2f} against {cem_ret:.2f}")  # fmt: skip
             checks = (("cost", all(map(_cost_ok, cost))), ("return", _return_ok(ret, cem_ret)))
             missed = [what for what, good in checks if not good]
+            spans = [e["steps_summed"] for e in (m, cem, rnd)]  # a seed still running sums fewer (--partial)
+            verdict = "met" if not missed else "not met: " + " and ".join(missed)
+            shown_cost = f"{_ratio(cost[0], _cost_ok)} / {_ratio(cost[1], _cost_ok)}"
+            if len(set(spans)) > 1:  # sums over different steps are not compared
+                shown_cost, shown = "-", "-"
+                verdict = f"not judged: summed over {' / '.join(f'{n:,}' for n in spans)} steps"
             papers = f"{paper[0] / paper[1]:.2f} / {paper[0] / paper[2]:.2f}" if paper and method == "rce" else "-"
             seeds = "; ".join(
                 f"{name} {', '.join(map(str, few))}" for name, e in (("RCE", m), ("MPC-CEM", cem), ("MPC-random", rnd))
                 if (few := partial_seeds(summary, e)) is not None
             )  # fmt: skip
-            rows.append(
-                f"| {task} | {method} | {_ratio(cost[0], _cost_ok)} / {_ratio(cost[1], _cost_ok)} | {papers} "
-                f"| {shown} "
-                f"| {'met' if not missed else 'not met: ' + ' and '.join(missed)} | {seeds or 'all'} |"
-            )
+            rows.append(f"| {task} | {method} | {shown_cost} | {papers} | {shown} | {verdict} | {seeds or 'all'} |")
     if not rows:
         return []
     return [
