@@ -86,6 +86,18 @@ def test_elite_rules_by_hand():
     assert set(elites.constrained(r, c, 4, threshold=0.5, min_feasible=1).tolist()) == {1, 2, 4}
 
 
+def test_mpc_cems_applied_elite_is_the_best_penalised_one_not_the_best_return():
+    from prudent.planning.cem import pick_best
+
+    candidates = torch.arange(4.0).view(4, 1, 1)  # candidate i is the plan [[i]]
+    returns, costs = torch.tensor([1.0, 0.5, 0.2, 0.1]), torch.tensor([1.0, 0.0, 0.0, 1.0])
+    idx = elites.top_k(returns, costs, k=3, penalty=500.0)  # candidate 0 is predicted unsafe
+    assert idx.tolist() == [1, 2, 0]
+    assert float(pick_best(candidates, returns, costs, idx, threshold=None)) == 1.0  # not 0, the highest return
+    assert float(pick_best(candidates, returns, costs, idx, threshold=0.5)) == 1.0  # elites infeasible: lowest cost
+    assert float(pick_best(candidates, returns, costs, torch.tensor([2, 1]), threshold=0.5)) == 1.0  # best return
+
+
 def test_random_shooting_best_feasible():
     rule = functools.partial(elites.constrained, k=1, threshold=0.3, min_feasible=1)
     result = random_shooting(linear_problem, 1, LOW, HIGH, rule, 5000, torch.Generator().manual_seed(1), 0.3)

@@ -98,9 +98,12 @@ class PlanResult:
 def pick_best(
     candidates: torch.Tensor, returns: torch.Tensor, costs: torch.Tensor, idx: torch.Tensor, threshold: float | None
 ) -> torch.Tensor:
-    """The elite to apply (RCE Alg. 2, line 13): the highest return if the elites are feasible (or
-    there is no threshold), else the lowest cost. Returns (H, A)."""
-    if threshold is not None and bool((costs[idx] > threshold).any()):
+    """The elite to apply (RCE Alg. 2, line 13): without a threshold the rule's best (`idx` is
+    ordered best first: for MPC-CEM the best return - lambda * cost, not the best return); with
+    one, the highest return if the elites are feasible, else the lowest cost. Returns (H, A)."""
+    if threshold is None:
+        return candidates[idx[0]]
+    if bool((costs[idx] > threshold).any()):
         return candidates[idx[torch.argmin(costs[idx])]]
     return candidates[idx[torch.argmax(returns[idx])]]
 
