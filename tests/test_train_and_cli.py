@@ -2,10 +2,13 @@
 
 import argparse
 import json
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import prudent
 from prudent import envs
 from prudent.cli import main
 from prudent.errors import ConfigError
@@ -61,6 +64,9 @@ def test_the_summary_names_each_machine_a_run_ran_on(tmp_path, monkeypatch):
     train(run, cfg2, agent, progress=False)
     here = json.loads((run / "summary.json").read_text())["machines"]
     assert len(here) == 1 and here[0]["from_episode"] == 0 and here[0]["cpu"] == cpu_info()["model"]
+    head = subprocess.run(["git", "-C", str(Path(loop.__file__).parent), "rev-parse", "--short=12", "HEAD"],
+                          capture_output=True, text=True).stdout.strip()  # fmt: skip
+    assert here[0]["code"].removesuffix("+changes") == (head or f"prudent {prudent.__version__}")  # which code ran
     train(run, cfg4, agent, resume=True, progress=False)  # the same machine: still one stretch
     assert json.loads((run / "summary.json").read_text())["machines"] == here
     other = {**loop.machine(None), "cpu": "Other CPU", "extensions": ["avx2", "amx_bf16"]}

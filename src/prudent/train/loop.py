@@ -8,8 +8,10 @@ so a resumed run reproduces the episodes of an uninterrupted one.
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
+import subprocess
 import threading
 import time
 import traceback
@@ -22,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+import prudent
 from prudent import envs
 from prudent.agents import algo_spec
 from prudent.agents.base import EpisodeStats
@@ -322,9 +325,30 @@ def _summary(cfg: TrainConfig, state: LoopState, history: list, limit: float, st
     return out | {k: v for k, v in extra.items() if v is not None}
 
 
+@functools.cache
+def code_version() -> str:
+    """The code this process runs: the git commit of the source tree Prudent was imported from
+    (`+changes` where its tracked files differ from the commit), read once per process, so at its
+    first run, as the code it imported then; `prudent VERSION` outside a git checkout."""
+    src, installed = Path(prudent.__file__).resolve().parent, f"prudent {prudent.__version__}"
+
+    def git(*args: str) -> str:
+        done = subprocess.run(["git", "-C", str(src), *args], capture_output=True, text=True, timeout=10)
+        return done.stdout.strip() if done.returncode == 0 else ""
+
+    try:
+        if not git("ls-files", "--", "__init__.py"):  # not a checkout's source (an installed copy)
+            return installed
+        changed = git("status", "--porcelain", "--untracked-files=no", "--", ".")
+        return git("rev-parse", "--short=12", "HEAD") + ("+changes" if changed else "")
+    except (OSError, subprocess.SubprocessError):  # no git here
+        return installed
+
+
 def machine(agent: Any) -> dict[str, Any]:
     """Where a stretch of a run computes: the CPU (model, family and model number, vector
-    extensions), torch's threads, and the agent's device and matmul precision where it has them."""
+    extensions), torch's threads, the agent's device and matmul precision where it has them, and
+    the code (`code_version`): a resume on other code starts a stretch of its own."""
     info = cpu_info()
     out: dict[str, Any] = {
         "cpu": info["model"],
@@ -338,6 +362,7 @@ def machine(agent: Any) -> dict[str, Any]:
     dtype = getattr(agent, "dtype", None) or getattr(agent, "rollout_dtype", None)
     if isinstance(dtype, torch.dtype):  # what `auto` chose on this machine
         out["matmul_dtype"] = str(dtype).removeprefix("torch.")
+    out["code"] = code_version()
     return out
 
 
