@@ -115,18 +115,37 @@ def agent_with_random_data(algo, steps, seed=0, overrides=()):
     return env, agent, obs
 
 
+def _episode(agent, obs, cost):
+    """One decision (random in the random episodes and before the first fit, planned after), then
+    the episode's end at real cost `cost`: the kappa after it."""
+    agent.act(obs)
+    return agent.update(EpisodeStats(0.0, cost, 10, 10))["safety/kappa"]
+
+
 def test_cap_kappa_updates_once_per_episode_from_the_real_cost():
-    _, agent, _ = agent_with_random_data("cap", 30)
-    kappas = [agent.update(EpisodeStats(0.0, c, 10, 10))["safety/kappa"] for c in (9.0, 5.0, 5.0, 0.0, 0.0)]
+    _, agent, obs = agent_with_random_data("cap", 30)
+    kappas = [_episode(agent, obs, c) for c in (9.0, 5.0, 5.0, 0.0, 0.0)]
     # the first episode is random (no update); then kappa += 0.1 * (cost - limit 2), clamped at 0
     np.testing.assert_allclose(kappas, [1.0, 1.3, 1.6, 1.4, 1.2])
     agent.kappa.kappa = 0.1
-    assert agent.update(EpisodeStats(0.0, 0.0, 10, 10))["safety/kappa"] == 0.0
+    assert _episode(agent, obs, 0.0) == 0.0
+    assert agent.update(EpisodeStats(0.0, 9.0, 10, 10))["safety/kappa"] == 0.0  # no decision planned: no update
+
+
+def test_cap_kappa_waits_for_the_first_planned_episode_with_no_random_episodes_set():
+    _, agent, obs = agent_with_random_data("cap", 30, overrides=["agent.random_episodes=0"])
+    # the model is not fitted in the first episode, so the agent acts at random there: kappa stays
+    np.testing.assert_allclose([_episode(agent, obs, c) for c in (0.0, 5.0)], [1.0, 1.3])
+
+
+def test_cap_refuses_a_model_without_uncertainty():
+    with pytest.raises(ConfigError, match=r"kappa \* u needs the model's uncertainty u"):
+        resolve_config("cap", "ToyPointHazard-v0", overrides=["agent.dynamics.head=deterministic"])
 
 
 def test_cap_kappa_steers_to_a_setpoint_under_the_limit_while_the_planner_keeps_the_limit():
-    _, agent, _ = agent_with_random_data("cap", 30, overrides=["agent.kappa_setpoint_margin=1.5"])
-    kappas = [agent.update(EpisodeStats(0.0, c, 10, 10))["safety/kappa"] for c in (9.0, 1.0, 1.0, 0.0)]
+    _, agent, obs = agent_with_random_data("cap", 30, overrides=["agent.kappa_setpoint_margin=1.5"])
+    kappas = [_episode(agent, obs, c) for c in (9.0, 1.0, 1.0, 0.0)]
     # kappa += 0.1 * (cost - (2 - 1.5)): a cost of 1, under the limit 2, still raises kappa
     np.testing.assert_allclose(kappas, [1.0, 1.05, 1.1, 1.05])
     assert agent.threshold == agent.cost_limit == 2.0

@@ -142,6 +142,11 @@ class MPCConfig:
             raise ConfigError("reward_model=learned needs dynamics.learn_reward=true")
         if self.cost_model == "learned" and not self.dynamics.learn_cost:
             raise ConfigError("cost_model=learned needs dynamics.learn_cost=true")
+        if (self.kappa > 0 or self.adaptive_kappa) and self.dynamics.head == "deterministic":
+            raise ConfigError(
+                "CAP's penalty kappa * u needs the model's uncertainty u, and dynamics.head=deterministic has none: "
+                "use head gaussian (or kappa=0 and adaptive_kappa=false)"
+            )
 
 
 class MPCAgent:
@@ -394,8 +399,9 @@ class MPCAgent:
     # ----- learning ---------------------------------------------------------------------------
     def update(self, episode: EpisodeStats) -> dict[str, float]:
         self.episodes += 1
+        planned = bool(self._plan_seconds)  # an episode the planner acted in (not random, model fitted)
         metrics = self.plan_metrics()
-        if self.episodes > self.cfg.random_episodes:  # kappa responds to episodes the planner acted in
+        if planned:  # kappa responds to those alone
             self.kappa.update(episode.cost)
         metrics["safety/kappa"] = self.kappa.kappa
         if self.episodes % self.cfg.train_every == 0 or not bool(self.dynamics.fitted):
