@@ -219,6 +219,7 @@ def test_vector_episodes_match_single_env_episodes_costs_included():
     agent = _Scripted()
     vector = _vector_episodes(lambda: envs.make("ToySinkhole-v0"), 3, agent, 7, 0, 1.0)
     got = sorted(next(vector) for _ in range(3))
+    next(vector)  # an episode is yielded before its last step reaches the agent: the next one passes it on
     vector.close()
     from prudent.seeding import derive_seed
 
@@ -226,7 +227,7 @@ def test_vector_episodes_match_single_env_episodes_costs_included():
     want = sorted(_run_episode(env, agent, derive_seed(7, 1, i), 1.0) for i in range(3))
     np.testing.assert_allclose(np.array(got), np.array(want))
     assert any(c > 0 for _, c, _ in want)  # the comparison covers costs, not only zeros
-    assert len(agent.final) == 3 and all(np.isfinite(f).all() for f in agent.final)
+    assert len(agent.final) >= 3 and all(np.isfinite(f).all() for f in agent.final)
 
 
 def test_ppo_lag_trains_vectorised_and_resumes(tmp_path):
@@ -247,6 +248,35 @@ def test_ppo_lag_trains_vectorised_and_resumes(tmp_path):
     progress = read_progress(tmp_path / "run" / "progress.csv")
     assert len(progress["episode"]) == 12 and list(progress["episode"]) == list(range(1, 13))
     assert "lagrange" in progress and np.nanmax(progress["lagrange"]) >= 0
+
+
+def test_each_update_sees_its_batchs_episodes_and_starts_at_ratio_one(tmp_path, monkeypatch):
+    """Episodes of 20 steps on 2 copies, 40-step batches: every batch ends as two episodes end. Each
+    update counts those two (the first one too), and its old log-probs are those of the inputs it
+    is given (the observation normaliser moves after the update, not before it)."""
+    from prudent.agents.onpolicy import agent as onpolicy_agent
+    from prudent.agents.onpolicy.core import cost_horizon
+
+    seen, init = [], onpolicy_agent.OnPolicyAgent.__init__
+
+    def recording_init(self, env, cfg, seed, policy_update):
+        def recording(agent, batch):
+            with torch.no_grad():
+                gap = (agent.policy.log_prob(batch["obs"], batch["act"]) - batch["logp"]).abs().max()
+            seen.append((int(batch["new_episodes"]), float(gap), float(batch["cost_horizon"])))
+            return policy_update(agent, batch)
+
+        init(self, env, cfg, seed, recording)
+
+    monkeypatch.setattr(onpolicy_agent.OnPolicyAgent, "__init__", recording_init)
+    overrides = ["tensorboard=false", "episodes=6", "env_kwargs={max_episode_steps: 20}", "agent.num_envs=2"]
+    overrides += ["agent.steps_per_update=40", "agent.epochs=1", "agent.value_epochs=1", "agent.normalize_obs=true"]
+    cfg, agent_cfg = resolve_config("ppo-lag", "ToyPointHazard-v0", overrides=overrides)
+    train(tmp_path / "run", cfg, agent_cfg, progress=False)
+    discount = envs.make("ToyPointHazard-v0").unwrapped.cost_discount
+    assert [n for n, _, _ in seen] == [2, 2] and max(gap for _, gap, _ in seen) < 1e-5  # the last batch ends the run
+    assert all(h == pytest.approx(cost_horizon(20, discount)) for _, _, h in seen)
+    assert cost_horizon(1000, 0.99) == pytest.approx(100 * (1 - 0.99**1000)) and cost_horizon(1000, 1.0) == 1000
 
 
 def test_model_free_experiment_end_to_end(tmp_path):

@@ -432,7 +432,7 @@ class CMBPOAgent:
             "adv": torch.as_tensor(adv, dtype=torch.float32),
             "cost_adv": torch.as_tensor(cadv, dtype=torch.float32),
             "episode_cost": torch.tensor(batch_cost * self.episode_steps),
-            "episode_length": torch.tensor(float(self.episode_steps)),
+            "cost_horizon": torch.tensor(float(self.episode_steps)),  # J_c here is undiscounted
         }
         metrics = cpo_update(self, batch)
         metrics.update(fit_values(self, obs_t, torch.as_tensor(ret).float(), torch.as_tensor(cret).float()))

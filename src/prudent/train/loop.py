@@ -179,13 +179,13 @@ def _vector_episodes(
                 step_cost[done] = info["final_info"]["cost"][done]
             where = f"env copies at steps {(length + 1).tolist()} of their episodes, the envs' transitions"
             check_finite(where, observations=final_obs, rewards=reward, costs=step_cost, after_reset=next_obs)
-            agent.observe_batch(obs, action, reward, step_cost, final_obs, terminated, truncated)
             ret += reward
             cost += discount**length * step_cost
             length += 1
-            for i in np.flatnonzero(done):
-                yield float(ret[i]), float(cost[i]), int(length[i])
-                ret[i], cost[i], length[i] = 0.0, 0.0, 0
+            ended = [(float(ret[i]), float(cost[i]), int(length[i])) for i in np.flatnonzero(done)]
+            ret[done], cost[done], length[done] = 0.0, 0.0, 0
+            yield from ended  # before the step reaches the agent: an update it completes counts these episodes' J_c
+            agent.observe_batch(obs, action, reward, step_cost, final_obs, terminated, truncated)
             obs = next_obs
     finally:
         venv.close()

@@ -25,6 +25,7 @@ from prudent.agents.onpolicy.core import (
     OnPolicyConfig,
     RunningNormalizer,
     ValueNet,
+    cost_horizon,
     gae,
     log_prob,
 )
@@ -179,7 +180,8 @@ class OnPolicyAgent:
         r = {k: np.stack(v) for k, v in self.rollout.items()}  # (T, N, ...)
         self._clear()
         T, N = r["reward"].shape
-        self.obs_norm.update(r["obs"].reshape(T * N, -1))
+        # normalised as the policy saw them when it acted (so that the logp ratios start at 1); the
+        # normaliser takes in this batch after the update
         obs = self.obs_norm.normalize(r["obs"].reshape(T * N, -1))
         nxt = self.obs_norm.normalize(r["next_obs"].reshape(T * N, -1))
         with torch.no_grad():
@@ -192,13 +194,14 @@ class OnPolicyAgent:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
             cadv = cadv - cadv.mean()
         new_episodes = len(self._episode_costs)
-        if new_episodes:  # J_c and length of the episodes that ended since the last update
+        if new_episodes:  # J_c and horizon of the episodes that ended since the last update
             self.extra["episode_cost"] = float(np.mean(self._episode_costs))
-            self.extra["episode_length"] = float(np.mean(self._episode_lengths))
+            horizons = [cost_horizon(n, self.cost_discount) for n in self._episode_lengths]
+            self.extra["cost_horizon"] = float(np.mean(horizons))
         elif "episode_cost" not in self.extra:  # none ended yet: the batch's discounted cost so far
             discounts = self.cost_discount ** np.arange(T, dtype=np.float64)[:, None]
             self.extra["episode_cost"] = float((discounts * r["cost"]).sum(0).mean())
-            self.extra["episode_length"] = float(T)
+            self.extra["cost_horizon"] = cost_horizon(T, self.cost_discount)
         self._episode_costs, self._episode_lengths = [], []
         batch = {
             "obs": obs,
@@ -207,13 +210,14 @@ class OnPolicyAgent:
             "adv": adv,
             "cost_adv": cadv,
             "episode_cost": torch.tensor(self.extra["episode_cost"]),
-            "episode_length": torch.tensor(self.extra["episode_length"]),
+            "cost_horizon": torch.tensor(self.extra["cost_horizon"]),
             "new_episodes": torch.tensor(new_episodes),
         }
         metrics = self.policy_update(self, batch)
         metrics.update(
             fit_values(self, obs, torch.as_tensor(ret.reshape(-1)).float(), torch.as_tensor(cret.reshape(-1)).float())
         )
+        self.obs_norm.update(r["obs"].reshape(T * N, -1))
         self.updates += 1
         metrics["train/updates"] = float(self.updates)
         return metrics
@@ -234,5 +238,7 @@ class OnPolicyAgent:
         if self.policy_opt is not None:
             self.policy_opt.load_state_dict(state["policy_opt"])
         self.extra = dict(state["extra"])
+        if "episode_length" in self.extra:  # a checkpoint from before J_c's horizon was discounted
+            self.extra["cost_horizon"] = cost_horizon(round(self.extra.pop("episode_length")), self.cost_discount)
         self.updates = int(state["updates"])
         self._clear()

@@ -222,6 +222,12 @@ class RunningNormalizer:
         self.enabled = state["enabled"]
 
 
+def cost_horizon(length: int, discount: float) -> float:
+    """sum_{t < length} discount**t: the steps a J_c of `discount` counts, each discounted. CPO's
+    per-step constraint offset is c = (J_c - d) / this (the episode length where undiscounted)."""
+    return float(length) if discount >= 1 else float((1 - discount**length) / (1 - discount))
+
+
 def gae(
     rewards: np.ndarray,
     values: np.ndarray,

@@ -96,7 +96,8 @@ def cpo_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
     g = flat_grad(reward_loss, agent.policy, create_graph=False)
     cost_loss = surrogate(agent, batch, batch["cost_adv"])
     b = flat_grad(cost_loss, agent.policy)
-    c = (float(batch["episode_cost"]) - agent.cost_limit) / max(float(batch["episode_length"]), 1.0)
+    # J_c - d per (discounted) step, on the scale of the per-sample mean cost advantage in b
+    c = (float(batch["episode_cost"]) - agent.cost_limit) / max(float(batch["cost_horizon"]), 1.0)
     hvp = fisher_vector_product(agent.policy, obs, old, cfg.cg_damping)
     step, case = cpo_step(g, b, c, hvp, cfg.target_kl, cfg.cg_iterations)
     reward_before, cost_before = float(reward_loss.detach()), float(cost_loss.detach())
