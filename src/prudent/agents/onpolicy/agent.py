@@ -4,9 +4,12 @@ advantages, fits both critics and hands the batch to its algorithm's policy upda
 The loop (prudent.train.loop) steps the vector env and calls, per step, `act(obs (N, O))` and
 `observe_batch(...)`; per finished episode `update(EpisodeStats)`. The agent updates itself when
 its batch is full (`steps_per_update` steps over all envs) and reports that update's metrics with
-the next finished episode. The algorithm is a function `(agent, batch) -> metrics` (ppo.py,
-trpo.py, cpo.py, focops.py); `batch` holds normalised observations, actions, old log-probs,
-advantages and the mean real episode cost and length since the last update.
+the next finished episode (the episodes that end on the batch's last step reach `update` before
+it). The algorithm is a function `(agent, batch) -> metrics` (ppo.py, trpo.py, cpo.py,
+focops.py); `batch` holds the observations normalised as the policy saw them when it acted (the
+normaliser takes in the batch after the update, so the old log-probs are of the same inputs),
+actions, old log-probs, advantages, and the mean real episode cost J_c since the last update with
+its discounted horizon (`cost_horizon`).
 """
 
 from __future__ import annotations
