@@ -95,9 +95,10 @@ def test_the_pi_rule_steps_on_the_cost_feedback_it_is_given(world, feedback):
 
 
 def test_theorem_penalty_is_too_conservative_and_takes_the_fallback(world):
-    cfg = TabularCAPConfig(iterations=2, penalty="theorem")
+    cfg = TabularCAPConfig(iterations=3, penalty="theorem", kappa=1.0)
     h = run_tabular_cap(world.cmdp, world.cost_threshold, cfg, np.random.default_rng(0))
     assert not h.lp_feasible.any()  # the paper's observation: Eq. (5) with the bound admits no solution
+    assert h.kappa.tolist() == [1.0] * 3  # the bound has no kappa: the PI rule has nothing to adapt
 
 
 def test_config_validation():

@@ -63,7 +63,7 @@ class TabularCAPConfig:
     penalty: Literal["count", "theorem", "corollary"] = param(
         "count", "u(s,a): kappa/sqrt(n) (Sec. 4.2), Theorem 4.3, or Corollary 4.4 (bounds ignore kappa)"
     )
-    adaptive: bool = param(True, "adapt kappa by the PI rule (CAP); False keeps `kappa` fixed")
+    adaptive: bool = param(True, "adapt kappa by the PI rule (CAP); False keeps `kappa` fixed (as the bounds do)")
     kappa_rule: Literal["pi", "adam"] = param("pi", "how kappa adapts: Eq. 6's raw step, or an Adam step")
     kappa: float = param(0.0, "kappa of a fixed-kappa run, or the initial kappa when kappa_search is off", ge=0)
     kappa_search: bool = param(True, "choose the initial kappa by exponential search (adaptive runs)")
@@ -211,7 +211,8 @@ def run_tabular_cap(true: TabularCMDP, threshold: float, cfg: TabularCAPConfig, 
     kappa = cfg.kappa
     if cfg.adaptive and cfg.kappa_search and cfg.penalty == "count":
         kappa = search_initial_kappa(model, known, cfg, threshold)
-    controller = KappaController(kappa, cfg.kappa_lr, threshold, adaptive=cfg.adaptive, rule=cfg.kappa_rule)
+    adaptive = cfg.adaptive and cfg.penalty == "count"  # the bound penalties have no kappa to adapt
+    controller = KappaController(kappa, cfg.kappa_lr, threshold, adaptive=adaptive, rule=cfg.kappa_rule)
     K = cfg.iterations
     rec = {k: np.zeros(K) for k in ("ret", "cost", "kappa", "estimated_cost", "lp_seconds", "setpoint")}
     rec["lp_feasible"] = np.zeros(K, dtype=bool)
