@@ -96,3 +96,43 @@ def test_resume_with_no_more_episodes_to_run_is_refused(tmp_path, capsys):
     capsys.readouterr()
     assert _run([*TRAIN, "--resume", str(run), "--episodes", "2"]) == 2
     assert "already holds 2 episodes; pass --episodes N with N > 2" in capsys.readouterr().err
+
+
+def test_a_spent_step_budget_resumes_with_a_larger_one_as_its_error_says(tmp_path, capsys):
+    run = tmp_path / "run"
+    small = ["--set", "agent.samples=100", "--set", "agent.initial_samples=100", "--set", "tensorboard=false"]
+    argv = [*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(run), "--episodes", "10", *small]
+    assert _run([*argv, "--set", "max_env_steps=100"]) == 0  # 50-step episodes: 2 of them
+    capsys.readouterr()
+    assert _run([*TRAIN, "--resume", str(run)]) == 2
+    assert "pass --set max_env_steps=N with N > 100" in capsys.readouterr().err
+    assert _run([*TRAIN, "--resume", str(run), "--set", "max_env_steps=200"]) == 0
+    assert len((run / "progress.csv").read_text().splitlines()) == 1 + 4
+    assert _run([*TRAIN, "--resume", str(run), "--set", "seed=3"]) == 2  # nothing else changes on a resume
+    assert "give only --episodes N or --set max_env_steps=N" in capsys.readouterr().err
+
+
+def test_numbers_overrides_and_files_read_as_written(tmp_path):
+    from prudent.config import ConfigError, load_yaml, parse_overrides
+    from prudent.train.loop import load_run_config
+    from prudent.train.rundir import read_progress
+
+    assert parse_overrides(["agent.kappa_lr=1e-3", "x=-2E+2", "n=7"]) == {"agent": {"kappa_lr": 0.001}, "x": -200.0,
+                                                                           "n": 7}  # fmt: skip
+    both = parse_overrides(["env_kwargs.dt=0.1", "env_kwargs={max_episode_steps: 20}"])  # the later merges in
+    assert both == {"env_kwargs": {"dt": 0.1, "max_episode_steps": 20}}
+    for clash in (["a.b=2", "a=1"], ["a=1", "a.b=2"], ["a=5", "a={x: 1}"]):
+        with pytest.raises(ConfigError, match="conflicts with another override"):
+            parse_overrides(clash)
+    (tmp_path / "bad.yaml").write_bytes(b"\xff\xfeseed: 1\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: not UTF-8 text"):
+        load_yaml(tmp_path / "bad.yaml")
+    (tmp_path / "lr.yaml").write_text("agent:\n  kappa_lr: 1e-3\n")
+    assert load_yaml(tmp_path / "lr.yaml") == {"agent": {"kappa_lr": 0.001}}
+    (tmp_path / "progress.csv").write_text("env_steps,episode,cost\n100,1,2.0\n200,2")  # a row being written
+    assert read_progress(tmp_path / "progress.csv") == {"env_steps": [100.0], "episode": [1.0], "cost": [2.0]}
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("algo: tabular-cap\nenv: Gridworld8x8-v0\nagent: null\n")
+    cfg, agent = load_run_config(run)  # an empty agent section is the algorithm's defaults
+    assert cfg.algo == "tabular-cap" and agent.iterations == 30

@@ -78,10 +78,13 @@ def _cmd_train(args: argparse.Namespace) -> None:
     from prudent.train.loop import TrainConfig, load_run_config, resolve_config, train
 
     if args.resume:
-        if args.algo or args.env or args.config or args.set or args.seed is not None or args.overwrite:
-            raise ConfigError("--resume takes the run's own config.yaml; give only --episodes with it")
+        budget = [s for s in args.set if s.split("=", 1)[0].strip() == "max_env_steps"]  # a budget may grow
+        if args.algo or args.env or args.config or args.set != budget or args.seed is not None or args.overwrite:
+            raise ConfigError(
+                "--resume takes the run's own config.yaml; give only --episodes N or --set max_env_steps=N with it"
+            )
         run_dir = Path(args.resume)
-        cfg, agent_cfg = load_run_config(run_dir)
+        cfg, agent_cfg = load_run_config(run_dir, budget)
         if args.episodes is not None:
             from prudent.config import from_dict
 

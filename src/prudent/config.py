@@ -17,6 +17,7 @@ import argparse
 import dataclasses
 import math
 import operator
+import re
 import types
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -241,8 +242,28 @@ def merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+class _Loader(yaml.SafeLoader):
+    """YAML with YAML 1.2's floats: `1e-3` is a number (YAML 1.1 reads it as a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+        |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
-    """`["agent.kappa_lr=0.5", "seed=3"]` -> nested dict; values parsed as YAML scalars."""
+    """`["agent.kappa_lr=0.5", "seed=3"]` -> nested dict; values parsed as YAML scalars. A later
+    mapping merges into an earlier one (`a.b=1` then `a={c: 2}`: both kept); a scalar and a
+    mapping at one key are a conflict."""
     out: dict[str, Any] = {}
     for item in items:
         if "=" not in item:
@@ -252,7 +273,7 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
         if not key:
             raise ConfigError(f"override {item!r} has an empty key")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else ""
+            value = yaml.load(raw, Loader=_Loader) if raw.strip() else ""
         except yaml.YAMLError as err:
             raise ConfigError(f"override {item!r}: cannot parse value: {err}") from None
         node = out
@@ -261,6 +282,11 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ConfigError(f"override {item!r} conflicts with another override")
+        old = node.get(parts[-1])
+        if isinstance(old, dict) and isinstance(value, dict):
+            value = merge(old, value)
+        elif isinstance(old, dict) or (parts[-1] in node and isinstance(value, dict)):
+            raise ConfigError(f"override {item!r} conflicts with another override of {key!r}")
         node[parts[-1]] = value
     return out
 
@@ -271,9 +297,11 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_Loader)
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: malformed YAML: {err}") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
     if data is None:
         return {}
     if not isinstance(data, dict):

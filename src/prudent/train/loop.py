@@ -111,7 +111,9 @@ def load_run_config(run_dir: Path, overrides: list[str] | tuple = ()) -> tuple[T
         what = "does not exist" if not run_dir.exists() else "holds no run (no config.yaml)"
         raise ConfigError(f"{run_dir} is not a run directory: it {what}")
     data = merge(load_yaml(run_dir / "config.yaml"), parse_overrides(overrides))
-    agent_data = data.pop("agent", {})
+    agent_data = data.pop("agent", None) or {}
+    if not isinstance(agent_data, dict):
+        raise ConfigError(f"{run_dir / 'config.yaml'}: agent must be a mapping, got {type(agent_data).__name__}")
     cfg = from_dict(TrainConfig, data, where="config")
     return cfg, from_dict(algo_spec(cfg.algo).config_cls, agent_data, where="agent")
 

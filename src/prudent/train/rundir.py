@@ -327,9 +327,10 @@ def _fmt(v: Any) -> Any:
 
 
 def read_progress(path: Path) -> dict[str, list[float]]:
-    """Columns of a `progress.csv` as float lists (empty cells as NaN)."""
-    with Path(path).open() as f:
-        rows = list(csv.DictReader(f))
+    """Columns of a `progress.csv` as float lists (empty cells as NaN). A last row still being
+    written (no line end yet) is left out, as `copy_record` leaves it."""
+    text = Path(path).read_text()
+    rows = list(csv.DictReader(text[: text.rfind(LINE_END) + 1].splitlines()))
     if not rows:
         return {}
-    return {k: [float(r[k]) if r[k] != "" else float("nan") for r in rows] for k in rows[0]}
+    return {k: [float(r[k]) if r[k] not in ("", None) else float("nan") for r in rows] for k in rows[0]}
