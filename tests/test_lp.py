@@ -32,6 +32,25 @@ def test_unconstrained_lp_matches_value_iteration(world):
     assert evaluate(c, sol.policy).ret == pytest.approx(optimal, abs=1e-7)
 
 
+def test_constrained_lp_matches_its_lagrangian_dual_by_value_iteration(world):
+    """Strong duality: the constrained optimum is min over lambda >= 0 of the unconstrained
+    optimum of r - lambda c plus lambda C, each solved by value iteration, not by an LP."""
+    from scipy.optimize import minimize_scalar
+
+    c, C = world.cmdp, world.cost_threshold
+    sol = solve_cmdp_lp(c.transitions, c.reward, c.cost, c.initial, c.gamma, C)
+
+    def dual(lam):
+        vi = value_iteration(c.transitions, c.reward - lam * c.cost, c.gamma, tol=1e-13)
+        return (1 - c.gamma) * c.initial @ vi.values + lam * C
+
+    best = minimize_scalar(dual, bounds=(0.0, 50.0), method="bounded", options={"xatol": 1e-10})
+    assert best.x > 1e-3  # the constraint binds: the multiplier is positive
+    assert sol.value == pytest.approx(best.fun, abs=1e-7)
+    ev = evaluate(c, sol.policy)
+    assert ev.ret == pytest.approx(best.fun, abs=1e-7) and ev.cost <= C + 1e-7
+
+
 def test_constrained_policy_meets_its_constraint_on_its_own_model(world):
     c, C = world.cmdp, world.cost_threshold
     rng = np.random.default_rng(1)
