@@ -78,9 +78,17 @@ def test_cap_kappa_follows_the_pi_rule_on_scripted_episode_costs():
     _, acfg = resolve_config(
         "cap", "HalfCheetahVelocity-v0", overrides=["agent.dynamics.hidden=[8]", "agent.planner.horizon=2"]
     )
-    agent = MPCAgent(envs.make("HalfCheetahVelocity-v0"), acfg, seed=0)
-    agent.fit = lambda: {}  # only kappa matters here
-    kappas = [agent.update(EpisodeStats(0.0, c, 1000, 1000))["safety/kappa"] for c in (400.0, 200.0, 100.0, 0.0)]
+    env = envs.make("HalfCheetahVelocity-v0")
+    agent = MPCAgent(env, acfg, seed=0)
+    obs, _ = env.reset(seed=0)
+    for a in np.random.default_rng(0).uniform(-1, 1, (20, 6)):  # data for the first fit
+        nxt, r, _, _, info = env.step(a)
+        agent.observe(obs, a, r, info["cost"], nxt, False)
+        obs = nxt
+    kappas = []
+    for c in (400.0, 200.0, 100.0, 0.0):  # one decision an episode: random in the first, planned after
+        agent.act(obs)
+        kappas.append(agent.update(EpisodeStats(0.0, c, 1000, 1000))["safety/kappa"])
     # the first episode acts at random (no update); then kappa += 0.1 * (J_c - 152), clamped at 0
     np.testing.assert_allclose(kappas, [1.0, 5.8, 0.6, 0.0], atol=1e-9)
 
