@@ -458,6 +458,10 @@ def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_
     hint = "1 run(s) stopped short of their budget: continue one with `prudent train --resume"
     assert hint in " ".join(capsys.readouterr().out.split())  # as rich wraps it, unwrapped
     assert len(json.loads((tmp_path / "status.json").read_text())["runs"]) == len(names)
+    (tmp_path / "runs" / "old" / "config.yaml").write_text("algo: [unclosed\n")  # one unreadable run folder
+    assert main(["status", str(tmp_path / "runs")]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "unreadable: ConfigError" in out and "malformed YAML" in out and all(name in out for name in names)
     # a running run's record leaves out its process and machine
     copy_record(tmp_path / "runs" / "live", tmp_path / "record")
     recorded = json.loads((tmp_path / "record" / "summary.json").read_text())

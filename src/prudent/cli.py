@@ -205,7 +205,7 @@ def _duration(seconds: float) -> str:
 
 
 def _cmd_status(args: argparse.Namespace) -> None:
-    from prudent.train.status import find_runs, run_state
+    from prudent.train.status import find_runs, run_state_or_error
 
     roots = [Path(p) for p in args.dirs]
     try:
@@ -214,7 +214,7 @@ def _cmd_status(args: argparse.Namespace) -> None:
         raise PrudentError(f"{err}; give run directories or folders that hold them") from None
     if not runs:
         raise PrudentError(f"no run directory (one with a config.yaml) at or under {', '.join(args.dirs)}")
-    states = [run_state(r) for r in runs]
+    states = [run_state_or_error(r) for r in runs]
 
     def name(run: Path) -> str:  # the run's path under the folder it was found in
         root = next((r for r in roots if run == r or r in run.parents), None)

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from prudent.config import load_yaml
+from prudent.errors import PrudentError
 from prudent.train.rundir import CHECKPOINTS, checkpoint_episode, read_progress, read_summary
 
 STALE_EPISODES, STALE_MIN_S = 3, 600.0
@@ -154,3 +155,18 @@ def run_state(run_dir: Path, now: float | None = None) -> dict:
         "idle_s": age,
         "eta_s": None if state == "finished" else time_left(cols, cfg.get("episodes"), cfg.get("max_env_steps")),
     }
+
+
+def run_state_or_error(run_dir: Path, now: float | None = None) -> dict:
+    """`run_state`, or for a run folder whose files cannot be read (a malformed config.yaml,
+    summary.json or progress.csv) a row in state `unreadable` naming the problem, so that one
+    such folder does not hide the others."""
+    try:
+        return run_state(run_dir, now)
+    except (PrudentError, ValueError, OSError, KeyError, TypeError) as err:
+        return {
+            "run": str(run_dir), "algo": None, "env": None, "seed": None, "episodes": 0, "planned_episodes": None,
+            "max_env_steps": None, "env_steps": 0, "checkpoint": None, "last10_return": None, "last10_cost": None,
+            "violations": 0, "state": "unreadable", "error": f"{type(err).__name__}: {err}", "idle_s": None,
+            "eta_s": None,
+        }  # fmt: skip
