@@ -37,6 +37,7 @@ BAD = {
     "unknown rce-goal task": (["reproduce", "rce-goal", "--tasks", "PointGoal9-v0"], "unknown environment id"),
     "empty methods": (["reproduce", "cap-halfcheetah", "--methods", ","], "no method"),
     "bad seeds": (["reproduce", "mpc-toy", "--seeds", "-1"], "--seeds"),
+    "config that is a directory": ([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--config", "."], ". is a directory"),
     "resume of nothing": ([*TRAIN, "--resume", "no/such/run"], "no/such/run is not a run directory: it does not exist"),
     "unknown subcommand option": (["train", "--episdoes", "3"], "unrecognized arguments"),
 }
@@ -67,6 +68,8 @@ def test_an_unwritable_out_is_refused_before_anything_runs(tmp_path, capsys):
     rc = _run([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(blocker / "run")])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.startswith(f"error: cannot write the run directory {blocker / 'run'}"), err
+    assert _run([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(blocker)]) == 2  # --out at a file
+    assert capsys.readouterr().err.strip().endswith("it is a file; choose another --out")
     if os.geteuid() != 0:  # root writes through permissions
         locked = tmp_path / "locked"
         locked.mkdir(mode=0o500)

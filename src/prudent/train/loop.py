@@ -242,6 +242,8 @@ def _prepare_run_dir(run_dir: Path, resume: bool, overwrite: bool) -> None:
                 "choose another --out, or pass --overwrite to replace it"
             )
         remove_run(run_dir)
+    if run_dir.is_file():
+        raise ConfigError(f"cannot write the run directory {run_dir}: it is a file; choose another --out")
     try:
         probe_folder(run_dir)
     except OSError as err:
