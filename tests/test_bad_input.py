@@ -27,6 +27,7 @@ BAD = {
     "samples below elites": ([*TOY_CAP, "--set", "agent.planner.samples=10"], "elites (20) must not exceed samples"),
     "NaN kappa": ([*TOY_CAP, "--set", "agent.kappa=.nan"], "kappa must be a finite number"),
     "wrong env keyword type": ([*TOY_CAP, "--set", "env_kwargs={dt: fast}"], "expected a float"),
+    "infinite env keyword": ([*TOY_CAP, "--set", "env_kwargs={dt: .inf}"], "dt must be finite, got inf"),
     "out-of-range env keyword": ([*TOY_CAP, "--set", "env_kwargs={damping: 1.5}"], "0 <= damping < 1"),
     "zero simulations": (["reproduce", "cap-gridworld", "--simulations", "0"], "--simulations: must be >= 1"),
     "zero toy episodes": (["reproduce", "mpc-toy", "--episodes", "0"], "--episodes: must be >= 1"),
