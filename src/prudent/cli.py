@@ -297,7 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     p.add_argument("--seed", type=int)
     p.add_argument("--episodes", type=int)
-    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    p.add_argument(
+        "--resume", metavar="DIR", help="continue the run in DIR (--episodes N or --set max_env_steps=N extend it)"
+    )
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out (its files are deleted)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_train)
