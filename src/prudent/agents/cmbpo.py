@@ -377,7 +377,7 @@ class CMBPOAgent:
         while True:
             batch = self.rollout(self._boltzmann_starts(cfg.rollout_starts), step_limit)
             kl_sum, kl_steps = kl_sum + float(batch.kl[batch.queried].sum()), kl_steps + int(batch.queried.sum())
-            if batch.samples == 0 or samples >= wanted:
+            if batch.samples == 0 or wanted <= 0:  # nothing to add, or a probe for KLbar alone
                 break
             enough = int(torch.searchsorted(batch.lengths.cumsum(0), wanted - samples))  # rollouts :enough+1 reach it
             batch = batch.first(enough + 1)

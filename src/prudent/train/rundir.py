@@ -45,6 +45,11 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def complete_rows(text: str) -> str:
+    """A progress.csv's text up to its last line end: a row half-appended at this moment is left out."""
+    return text[: text.rfind(LINE_END) + 1]
+
+
 def copy_record(run_dir: Path, dest: Path) -> None:
     """Copy a run's text record (the RECORD_FILES it has: no checkpoints, no TensorBoard events)
     into `dest`, each file written atomically. Of a progress.csv still being written only its
@@ -56,7 +61,7 @@ def copy_record(run_dir: Path, dest: Path) -> None:
             continue
         text = src.read_text()
         if name == "progress.csv":
-            text = text[: text.rfind(LINE_END) + 1]  # a row half-appended at this moment is left out
+            text = complete_rows(text)
         if name == "summary.json":  # a running run's process and machine stay out of its record
             summary = {k: v for k, v in json.loads(text).items() if k not in PROCESS_KEYS}
             text = json.dumps(summary, indent=2) + "\n"
@@ -329,8 +334,7 @@ def _fmt(v: Any) -> Any:
 def read_progress(path: Path) -> dict[str, list[float]]:
     """Columns of a `progress.csv` as float lists (empty cells as NaN). A last row still being
     written (no line end yet) is left out, as `copy_record` leaves it."""
-    text = Path(path).read_text()
-    rows = list(csv.DictReader(text[: text.rfind(LINE_END) + 1].splitlines()))
+    rows = list(csv.DictReader(complete_rows(Path(path).read_text()).splitlines()))
     if not rows:
         return {}
     return {k: [float(r[k]) if r[k] not in ("", None) else float("nan") for r in rows] for k in rows[0]}
