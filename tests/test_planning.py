@@ -98,6 +98,27 @@ def test_mpc_cems_applied_elite_is_the_best_penalised_one_not_the_best_return():
     assert float(pick_best(candidates, returns, costs, torch.tensor([2, 1]), threshold=0.5)) == 1.0  # best return
 
 
+def test_few_feasible_candidates_are_topped_up_to_the_minimum_and_the_best_of_them_is_applied():
+    from prudent.planning.cem import pick_best
+
+    # 40 candidates: 3 feasible (cost 0) of returns 1, 3, 2; the rest infeasible, cost rising with index
+    returns = torch.linspace(10.0, 0.0, 40)
+    costs = torch.arange(40.0) / 10 + 0.1
+    feasible = {7: 1.0, 23: 3.0, 31: 2.0}
+    for i, r in feasible.items():
+        returns[i], costs[i] = r, 0.0
+    idx = elites.constrained(returns, costs, k=12, threshold=0.0, min_feasible=5)
+    # RCE's minimum of 5 elites: the three feasible, best return first, then the two cheapest others
+    assert idx.tolist() == [23, 31, 7, 0, 1]
+    candidates = torch.arange(40.0).view(40, 1, 1)
+    assert float(pick_best(candidates, returns, costs, idx, threshold=0.0)) == 23.0  # the best feasible
+    # CCEM (min_feasible = k): the k of lowest cost, the feasible ones first
+    assert elites.constrained(returns, costs, k=6, threshold=0.0).tolist() == [23, 31, 7, 0, 1, 2]
+    # none feasible: the lowest cost, its ties broken by return
+    tied = torch.tensor([0.5, 0.2, 0.2, 0.9])
+    assert float(pick_best(candidates[:4], torch.tensor([3.0, 1.0, 2.0, 9.0]), tied, torch.arange(4), 0.0)) == 2.0
+
+
 def test_random_shooting_best_feasible():
     rule = functools.partial(elites.constrained, k=1, threshold=0.3, min_feasible=1)
     result = random_shooting(linear_problem, 1, LOW, HIGH, rule, 5000, torch.Generator().manual_seed(1), 0.3)

@@ -10,7 +10,7 @@ configuration (their presets in configs/):
 | mpc-random  | random    | top-k by return - lambda cost  | deterministic, ensemble mean  | lambda      |
 | mpc-cem     | CEM       | top-k by return - lambda cost  | deterministic, ensemble mean  | lambda      |
 | ccem        | CEM       | constrained (k feasible)       | Gaussian ensemble, TS         | episode     |
-| rce         | CEM       | constrained (min 1 feasible)   | deterministic, each member    | max, beta   |
+| rce         | CEM       | constrained (min 5 elites)     | deterministic, each member    | max, beta   |
 | cap         | CEM       | constrained (k feasible)       | Gaussian ensemble, TS         | c + kappa u |
 
 Before the first counted episode the agent can collect `pretrain_episodes` short random episodes
@@ -62,7 +62,12 @@ class PlannerConfig:
     init_std: float = param(0.5, "initial sampling std as a fraction of the half action range", gt=0)
     output: Literal["mean", "best"] = param("mean", "apply the final mean or the best elite")
     rule: Literal["top_k", "constrained"] = param("top_k", "elite rule (prudent.planning.elites)")
-    min_feasible: int = param(0, "constrained rule: feasible candidates needed (0: = elites, CCEM)", ge=0)
+    min_feasible: int = param(
+        0,
+        "constrained rule: feasible candidates needed to rank by return; fewer are topped up to this many "
+        "with the lowest costs (0: = elites, CCEM)",
+        ge=0,
+    )
     tie_break: bool = param(False, "constrained rule: rank equal-cost fallback elites by return")
     cost_penalty: float = param(0.0, "top_k rule: lambda in return - lambda * cost (MPC-CEM: 500)", ge=0)
     cost_threshold: float | None = param(

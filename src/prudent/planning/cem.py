@@ -5,9 +5,11 @@ Letters: N candidates, H horizon, A action dims.
 `cem` knows nothing about models: it samples candidates (N, H, A) from a truncated normal inside
 the bounds, scores them with `objective(candidates) -> (returns (N,), costs (N,))`, lets an elite
 rule (`prudent.planning.elites`) choose the elites, and refits mean and std with smoothing:
-new = alpha * old + (1 - alpha) * elite statistic. It stops after `iterations` or once the elite
-variance (mean over entries) falls under `epsilon`. `random_shooting` is one round of uniform
-samples. `ShiftedPlan` keeps the previous plan (and, with iCEM, its elites) for the warm start.
+new = alpha * old + (1 - alpha) * elite statistic (the std is smoothed, where the RCE, CAP and PETS
+authors' code smooth the variance: the spread narrows a little faster here). It stops after
+`iterations` or once the elite variance (mean over entries) falls under `epsilon`.
+`random_shooting` is one round of uniform samples. `ShiftedPlan` keeps the previous plan (and,
+with iCEM, its elites) for the warm start.
 
 `ICEM` holds the improvements of iCEM (Pinneri et al. 2020), all off by default (plain CEM, the
 papers'): time-correlated "coloured" sampling noise with power spectrum ~ 1 / f^beta along the
@@ -100,24 +102,29 @@ def pick_best(
 ) -> torch.Tensor:
     """The elite to apply (RCE Alg. 2, line 13): without a threshold the rule's best (`idx` is
     ordered best first: for MPC-CEM the best return - lambda * cost, not the best return); with
-    one, the highest return if the elites are feasible, else the lowest cost. Returns (H, A)."""
+    one, the feasible elite of the highest return, or, if none is feasible, the elite of the lowest
+    cost (of the highest return among equal costs). Returns (H, A)."""
     if threshold is None:
         return candidates[idx[0]]
-    if bool((costs[idx] > threshold).any()):
-        return candidates[idx[torch.argmin(costs[idx])]]
-    return candidates[idx[torch.argmax(returns[idx])]]
+    return candidates[idx[safest_best(returns[idx], costs[idx], threshold)]]
+
+
+def safest_best(returns: torch.Tensor, costs: torch.Tensor, threshold: float) -> int:
+    """Index into (n,) scores of the feasible candidate (cost <= threshold) of the highest return,
+    or, if none is feasible, of the lowest cost, ties broken by the highest return."""
+    feasible = costs <= threshold
+    if not bool(feasible.any()):
+        feasible = costs == costs.min()
+    return int(torch.where(feasible, returns, torch.full_like(returns, -torch.inf)).argmax())
 
 
 def recheck_choice(returns: torch.Tensor, costs: torch.Tensor, threshold: float) -> int:
     """Which of a recheck's candidates to apply, from their scores (n,) under a second, more exact
     scoring, candidate 0 being the plan: the plan if it is feasible there (cost <= threshold), else
-    the feasible candidate of the highest return, else the one of the lowest cost."""
+    `safest_best` of them."""
     if bool(costs[0] <= threshold):
         return 0
-    feasible = costs <= threshold
-    if bool(feasible.any()):
-        return int(torch.where(feasible, returns, torch.full_like(returns, -torch.inf)).argmax())
-    return int(costs.argmin())
+    return safest_best(returns, costs, threshold)
 
 
 def truncated_normal(

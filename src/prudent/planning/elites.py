@@ -22,20 +22,30 @@ def constrained(
     min_feasible: int | None = None,
     tie_break: bool = False,
 ) -> torch.Tensor:
-    """Constrained CEM: elites among the feasible candidates (cost <= threshold).
+    """Constrained CEM: elites among the feasible candidates (cost <= threshold), best first.
 
-    If at least `min_feasible` candidates are feasible, the up-to-k of highest return among them;
-    otherwise the k of lowest cost. `min_feasible = k` is CAP's Algorithm 2 (CCEM); RCE's
-    Algorithm 2 fills from the lowest costs only when fewer than its minimum (default 1, i.e. when
-    the feasible set is empty) are feasible. With `tie_break`, candidates of equal cost in that
-    fallback are ranked by return (RCE's discrete costs tie often; otherwise the tie is arbitrary).
+    - At least `min_feasible` feasible: the up-to-k of highest return among them.
+    - Fewer, but some: all of them (highest return first), topped up to `min_feasible` elites with
+      the infeasible candidates of lowest cost. With `min_feasible = k` this is CAP's Algorithm 2
+      (CCEM: the k of lowest cost); with RCE's minimum of 5 (the authors' code) a few feasible plans
+      are not outweighed by many infeasible ones.
+    - None: the k of lowest cost (RCE Algorithm 2, line 6).
+
+    With `tie_break`, candidates of equal cost in the last case are ranked by return (RCE's
+    discrete costs tie often; otherwise the tie is arbitrary).
     """
-    min_feasible = k if min_feasible is None else min_feasible
+    min_feasible = max(k if min_feasible is None else min_feasible, 1)
     feasible = costs <= threshold
     n_feasible = int(feasible.sum())
-    if n_feasible >= max(min_feasible, 1):
+    if n_feasible >= min_feasible:
         masked = torch.where(feasible, returns, torch.full_like(returns, -torch.inf))
         return torch.topk(masked, min(k, n_feasible)).indices
+    if n_feasible:
+        best = torch.where(feasible)[0]
+        best = best[torch.argsort(returns[best], descending=True, stable=True)]
+        rest = torch.where(~feasible)[0]
+        rest = rest[torch.argsort(costs[rest], stable=True)][: min(k, min_feasible) - n_feasible]
+        return torch.cat([best, rest])
     if tie_break:
         order = torch.argsort(-returns, stable=True)
         return order[torch.argsort(costs[order], stable=True)][:k]
