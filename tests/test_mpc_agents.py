@@ -360,3 +360,22 @@ def test_the_recheck_bound_adds_standard_errors_of_the_draws():
     assert torch.equal(agent._float32_recheck(state, result, 3.0).plan, result.last_elites[0])  # return 9 beats 7
     with pytest.raises(ConfigError, match="recheck_draws >= 2"):
         agent_with_random_data("cap", 60, overrides=["agent.planner.recheck_z=2"])
+
+
+def test_plan_metrics_count_the_decisions_whose_last_iteration_fell_back():
+    _, agent, obs = agent_with_random_data("ccem", 40)
+    agent.episodes = agent.cfg.random_episodes
+    agent.fit()
+    for threshold, expected in ((-1e9, 1.0), (1e9, 0.0)):  # nothing feasible, then everything
+        agent.threshold = threshold
+        agent.rule = agent._rule()
+        for _ in range(2):
+            agent.act(obs)
+            assert agent.last_plan.feasible == (0 if expected else agent.cfg.planner.samples)
+        metrics = agent.plan_metrics()
+        assert (metrics["plan/no_feasible"], metrics["plan/few_feasible"]) == (expected, 0.0)
+    _, pets, obs = agent_with_random_data("pets", 40)
+    pets.episodes = pets.cfg.random_episodes
+    pets.fit()
+    pets.act(obs)
+    assert pets.last_plan.feasible == -1 and "plan/no_feasible" not in pets.plan_metrics()

@@ -213,7 +213,7 @@ class MPCAgent:
         self.buffer: dict[str, list[np.ndarray]] = {k: [] for k in ("obs", "act", "next_obs", "reward", "cost")}
         self.episodes = 0
         self._plan_seconds: list[float] = []
-        self._plan_stats: list[tuple[float, float, float, int, float]] = []
+        self._plan_stats: list[tuple[float, float, float, int, float, int]] = []
         self._u: dict[str, float] = {}
         self._last_obs: np.ndarray | None = None
         self.last_plan = None
@@ -240,7 +240,9 @@ class MPCAgent:
         self.last_plan = result  # the latest decision's PlanResult (its elites' predicted return and cost)
         self._plan_seconds.append(time.perf_counter() - start)
         u = self._u.get("u", np.nan)
-        self._plan_stats.append((result.elite_return, result.elite_cost, result.feasible_fraction, result.evaluated, u))
+        self._plan_stats.append(
+            (result.elite_return, result.elite_cost, result.feasible_fraction, result.evaluated, u, result.feasible)
+        )
         return result.plan[0].cpu().numpy().astype(np.float32)
 
     @torch.no_grad()
@@ -422,8 +424,9 @@ class MPCAgent:
 
     def plan_metrics(self) -> dict[str, float]:
         """The planner's figures over the decisions since the last call (mean seconds per decision,
-        candidates scored per decision, elite return and cost, CAP's u, the feasible fraction),
-        then forgets them; empty if it has not planned."""
+        candidates scored per decision, elite return and cost, CAP's u, the feasible fraction; for
+        the constrained rule the share of decisions whose last iteration had no feasible candidate,
+        and the share with fewer than its minimum), then forgets them; empty if it has not planned."""
         metrics: dict[str, float] = {}
         if self._plan_seconds:
             stats = np.array(self._plan_stats)
@@ -439,6 +442,10 @@ class MPCAgent:
                 metrics["plan/u"] = float(np.nanmean(stats[:, 4]))  # CAP's penalty u, before kappa
             if not np.all(np.isnan(stats[:, 2])):
                 metrics["plan/feasible_fraction"] = float(np.nanmean(stats[:, 2]))
+            if self.cfg.planner.rule == "constrained":  # the decisions whose last iteration fell back
+                n_feasible, needed = stats[:, 5], self.cfg.planner.min_feasible or self.cfg.planner.elites
+                metrics["plan/no_feasible"] = float(np.mean(n_feasible == 0))
+                metrics["plan/few_feasible"] = float(np.mean((n_feasible > 0) & (n_feasible < needed)))
         self._plan_seconds, self._plan_stats = [], []
         return metrics
 

@@ -85,6 +85,7 @@ class PlanResult:
         evaluated: candidates scored over all iterations (the work of the call).
         elites: (k', H, A) the kept elites of the last iteration (iCEM's `shift_elites`), or None.
         last_elites: (k, H, A) all elites of the last iteration, best first (None: random shooting).
+        feasible: feasible candidates of the last iteration (-1 for rules without feasibility).
     """
 
     plan: torch.Tensor
@@ -95,6 +96,7 @@ class PlanResult:
     evaluated: int = 0
     elites: torch.Tensor | None = None
     last_elites: torch.Tensor | None = None
+    feasible: int = -1
 
 
 def pick_best(
@@ -164,7 +166,7 @@ def cem(
     mean, std = init_mean.clone(), init_std.clone()
     best = mean.clone()
     elite_ret = elite_cost = feasible_fraction = float("nan")
-    it, evaluated, kept = 0, 0, carried
+    it, evaluated, kept, n_feasible = 0, 0, carried, -1
     for it in range(1, iterations + 1):
         n = max(round(samples / icem.population_decay ** (it - 1)), min(samples, icem.min_population))
         if icem.noise_beta:
@@ -183,7 +185,8 @@ def cem(
         std = alpha * std + (1 - alpha) * elites.std(0, unbiased=False)
         elite_ret, elite_cost = float(returns[idx].mean()), float(costs[idx].mean())
         if threshold is not None:
-            feasible_fraction = float((costs <= threshold).float().mean())
+            n_feasible = int((costs <= threshold).sum())
+            feasible_fraction = n_feasible / len(costs)
         best = pick_best(candidates, returns, costs, idx, threshold)
         last_elites = elites
         if epsilon > 0 and float((std**2).mean()) < epsilon:
@@ -193,7 +196,7 @@ def cem(
     if icem.shift_elites:
         keep = max(1, round((icem.keep_elites or 1.0) * len(last_elites)))
         shifted = last_elites[:keep]
-    return PlanResult(plan, elite_ret, elite_cost, feasible_fraction, it, evaluated, shifted, last_elites)
+    return PlanResult(plan, elite_ret, elite_cost, feasible_fraction, it, evaluated, shifted, last_elites, n_feasible)
 
 
 def random_shooting(
@@ -213,8 +216,11 @@ def random_shooting(
     returns, costs = objective(candidates)
     idx = rule(returns, costs)
     best = pick_best(candidates, returns, costs, idx, threshold)
-    feasible = float((costs <= threshold).float().mean()) if threshold is not None else float("nan")
-    return PlanResult(best, float(returns[idx].mean()), float(costs[idx].mean()), feasible, 1, samples)
+    n_feasible = int((costs <= threshold).sum()) if threshold is not None else -1
+    fraction = n_feasible / samples if threshold is not None else float("nan")
+    return PlanResult(
+        best, float(returns[idx].mean()), float(costs[idx].mean()), fraction, 1, samples, feasible=n_feasible
+    )
 
 
 class ShiftedPlan:
