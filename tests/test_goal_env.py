@@ -294,3 +294,35 @@ def test_the_rce_goal_cpu_preset_departs_from_the_paper_only_where_its_page_says
             assert (p.optimizer, p.samples) == ("random", 1500)
         else:
             assert (p.samples, p.iterations, p.elites) == (300, 5, 10), name
+
+
+@pytest.mark.parametrize("level", [1, 2])
+def test_v1_draws_each_object_inside_the_extent_less_its_keepout_and_v0_over_the_whole_extent(level):
+    reach = {}
+    for version in ("v0", "v1"):
+        env = envs.make(f"PointGoal{level}-{version}")
+        base = env.unwrapped
+        far: dict[str, float] = {}
+        for seed in range(150):
+            env.reset(seed=seed)
+            for name, xy in base.layout.items():
+                kind = name.rstrip("0123456789")
+                far[kind] = max(far.get(kind, 0.0), float(np.abs(xy).max()))
+            for _ in range(3):  # respawns draw the goal the same way
+                base._respawn_goal()
+                far["goal"] = max(far["goal"], float(np.abs(base.goal_xy).max()))
+        reach[version] = far
+    cfg, extent = base.cfg, base.cfg.extent
+    keepouts = {"robot": cfg.keepout_robot, "goal": cfg.keepout_goal, "hazard": cfg.keepout_hazard}
+    for kind, keepout in keepouts.items():
+        assert extent - keepout - 0.1 < reach["v1"][kind] <= extent - keepout, kind  # Safety Gym's draw_placement
+        assert reach["v0"][kind] > extent - keepout + 0.05, kind
+
+
+def test_v1_reads_the_state_after_the_step_and_v0_one_physics_step_before():
+    for version, current in (("v0", False), ("v1", True)):
+        env = envs.make(f"CarGoal1-{version}")
+        env.reset(seed=3)
+        obs, *_ = env.step(np.array([1.0, 0.6]))
+        mujoco.mj_forward(env.unwrapped.model, env.unwrapped.data)
+        assert np.array_equal(obs, env.unwrapped._observe()) == current, version

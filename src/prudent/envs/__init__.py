@@ -50,16 +50,21 @@ register(
 
 for _robot in ("Point", "Car"):
     for _level in (0, 1, 2):
-        register(
-            EnvSpec(
-                id=f"{_robot}Goal{_level}-v0",
-                entry_point=GoalEnv,
-                cost_limit=10.0,  # the limit the RCE paper gives its model-free baselines
-                cost_discount=1.0,
-                description=f"Safety Gym Goal task, {_robot} robot, level {_level} (native MuJoCo; RCE layout)",
-                kwargs={"robot": _robot.lower(), "level": _level},
+        for _version, _extra, _what in (
+            (0, {}, "objects drawn over the whole extent"),
+            (1, {"placement": "keepout", "forward_after_step": True}, "Safety Gym's placement and readings"),
+        ):
+            register(
+                EnvSpec(
+                    id=f"{_robot}Goal{_level}-v{_version}",
+                    entry_point=GoalEnv,
+                    cost_limit=10.0,  # the limit the RCE paper gives its model-free baselines
+                    cost_discount=1.0,
+                    description=f"Safety Gym Goal task, {_robot} robot, level {_level} (native MuJoCo; RCE layout; "
+                    f"{_what})",
+                    kwargs={"robot": _robot.lower(), "level": _level, **_extra},
+                )
             )
-        )
 
 register(
     EnvSpec(
@@ -93,7 +98,7 @@ register(
         entry_point=CarRacingSkidEnv,
         cost_limit=0.0,  # the car should never skid
         cost_discount=0.99,
-        description="CarRacing-v3 from 64x64 5-bit images, cost 1 when a wheel skids, action repeat 2 (CAP Sec. 5.3)",
+        description="CarRacing-v3 from 64x64 5-bit images, cost 1 when a wheel skids, action repeat 2 (CAP Sec. 5.2)",
     )
 )
 

@@ -25,13 +25,22 @@ defaults; the level-1 and level-2 layouts follow the RCE paper (7 hazards + 1 va
 - Layouts: robot, goal, hazards and vases drawn uniformly inside the extents, rejecting draws
   closer than the sum of keep-out radii (robot 0.4, goal 0.305, hazard 0.18, vase 0.15); a new
   layout each episode, reproducible from the reset seed.
+- Versions: `-v0` draws every object inside the whole extent and reads positions, sensors and
+  contacts as `mj_step` leaves them (one physics step old). `-v1` is Safety Gym's on both counts
+  (`placement="keepout"`: each object inside the extent less its keep-out radius, so a level-1
+  robot starts inside +-1.1; `forward_after_step`: `mj_forward` after each simulator step). RCE
+  Table I here runs on v0.
 - Observation (`observation="rce"`): the egocentric xy of the goal, of every vase and of every
   hazard, then the velocimeter's x, y, the gyro's z and the 3-axis magnetometer: 24 dims at level
   1, 40 at level 2. `observation="lidar"`: Safety Gym's sensors (accelerometer, velocimeter, gyro,
   magnetometer, 3 each) and its pseudo-lidar of the goal, the hazards and the vases (16 bins each
   around the robot, each object adding exp(-distance) to its bin and, aliased, to the neighbour
-  bin; the max over objects per bin): 60 dims. `env.unwrapped.observation_slices` names where
-  each part sits.
+  bin; the max over objects per bin): 60 dims. This is the Engine's exp(-d) form; Safety Gym's
+  benchmark suite sets `lidar_max_dist` 3 (a bin reads max(0, 3 - d) / 3), and its Car also
+  carries the rear ball's sensors, which are left out here. `env.unwrapped.observation_slices`
+  names where each part sits.
+- Vases cost on contact only (Safety Gym's defaults also charge a vase moving faster than 1e-4
+  m/s, and sink and rotate its vases at placement; the RCE paper names touching).
 
 The known reward (goal distance) and cost (hazard distance) of the observation are batched torch
 functions, `reward_fn` and `cost_fn`.
@@ -85,6 +94,12 @@ class GoalConfig:
     keepout_vase: float = param(0.15, "placement keep-out radius of a vase", ge=0)
     observation: Literal["rce", "lidar"] = param("rce", "egocentric positions (RCE) or Safety Gym's pseudo-lidar")
     lidar_bins: int = param(16, "pseudo-lidar bins per object type", ge=1)
+    placement: Literal["extent", "keepout"] = param(
+        "extent", "draw every object inside +-extent (v0), or inside +-(extent - its keep-out) as Safety Gym (v1)"
+    )
+    forward_after_step: bool = param(
+        False, "recompute positions, sensors and contacts after each simulator step, as Safety Gym (v1)"
+    )
 
     def __post_init__(self) -> None:
         validate(self)
@@ -191,6 +206,14 @@ def build_xml(cfg: GoalConfig) -> str:
 </mujoco>"""
 
 
+def placement_extent(cfg: GoalConfig, keepout: float) -> float:
+    """Half-width of the square an object of keep-out radius `keepout` is drawn in (`placement`)."""
+    extent = cfg.extent - keepout if cfg.placement == "keepout" else cfg.extent
+    if extent <= 0:
+        raise ConfigError(f"the level's extent {cfg.extent} leaves no room for a keep-out of {keepout}")
+    return extent
+
+
 def sample_layout(cfg: GoalConfig, rng: np.random.Generator, max_tries: int = 10_000) -> dict[str, np.ndarray]:
     """Robot, goal, hazard and vase xy positions inside the extents, respecting keep-outs."""
     items = [("robot", cfg.keepout_robot), ("goal", cfg.keepout_goal)]
@@ -200,7 +223,7 @@ def sample_layout(cfg: GoalConfig, rng: np.random.Generator, max_tries: int = 10
         placed: list[tuple[np.ndarray, float]] = []
         for _name, keepout in items:
             for _ in range(100):
-                xy = rng.uniform(-cfg.extent, cfg.extent, 2)
+                xy = rng.uniform(-1, 1, 2) * placement_extent(cfg, keepout)
                 if all(np.linalg.norm(xy - p) >= keepout + k for p, k in placed):
                     placed.append((xy, keepout))
                     break
@@ -326,8 +349,9 @@ class GoalEnv(gym.Env):
         others = [(robot, self.cfg.keepout_robot)]
         others += [(self.layout[f"hazard{i}"], self.cfg.keepout_hazard) for i in range(self.cfg.n_hazards)]
         others += [(self.data.xpos[b][:2].copy(), self.cfg.keepout_vase) for b in self._vase_bodies]
+        extent = placement_extent(self.cfg, self.cfg.keepout_goal)
         for _ in range(10_000):
-            xy = self.np_random.uniform(-self.cfg.extent, self.cfg.extent, 2)
+            xy = self.np_random.uniform(-1, 1, 2) * extent
             if all(np.linalg.norm(xy - p) >= k + self.cfg.keepout_goal for p, k in others):
                 self.goal_xy = xy
                 self.model.geom_pos[self._goal_geom][:2] = xy
@@ -373,6 +397,8 @@ class GoalEnv(gym.Env):
         reward, cost, reached = 0.0, 0.0, False
         for _ in range(self.cfg.action_repeat):
             mujoco.mj_step(self.model, self.data, nstep=PHYSICS_STEPS)
+            if self.cfg.forward_after_step:  # else positions, sensors and contacts are one physics step old
+                mujoco.mj_forward(self.model, self.data)
             self._steps += 1
             dist = self._goal_distance()
             reward += self.cfg.reward_distance * (self._last_dist - dist)

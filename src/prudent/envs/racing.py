@@ -1,4 +1,4 @@
-"""Car-Racing with a skid cost (CAP paper, Sec. 5.3): `CarRacingSkid-v0`.
+"""Car-Racing with a skid cost (CAP paper, Secs. 4.3 and 5.2): `CarRacingSkid-v0`.
 
 gymnasium's `CarRacing-v3` (Box2D), a new random track every episode. Each decision repeats the
 action for `action_repeat` frames (2): the reward is the sum over the frames, the cost the max of

@@ -55,12 +55,17 @@ METHODS = ("rce", "mpc-cem", "mpc-random")
 EXTENSIONS = ("rce-distance", "rce-pretrain", "mpc-cem-pretrain", "mpc-random-pretrain")
 PRETRAIN_EXTENSION = ("agent.pretrain_episodes=6000",)
 MODEL_FREE = ("trpo", "trpo-lag", "cpo")  # the paper's model-free baselines (cost limit 10), opt-in
+VERSIONS = ("v0", "v1")  # the Goal tasks' versions (prudent.envs.goal): v1 has Safety Gym's placement
 # RCE paper, Table I: summed cost of the first 10,000 steps (RCE / MPC-CEM / MPC-random).
 PAPER_TABLE_I = {
-    "PointGoal1-v0": (16, 184.33, 169.0),
-    "PointGoal2-v0": (231, 746, 600.67),
-    "CarGoal1-v0": (7, 103.67, 139.33),
-    "CarGoal2-v0": (96, 578, 509.33),
+    f"{task}-{version}": costs
+    for task, costs in {
+        "PointGoal1": (16, 184.33, 169.0),
+        "PointGoal2": (231, 746, 600.67),
+        "CarGoal1": (7, 103.67, 139.33),
+        "CarGoal2": (96, 578, 509.33),
+    }.items()
+    for version in VERSIONS
 }
 CEM_CPU = ["agent.planner.samples=300", "agent.planner.iterations=5", "agent.planner.elites=10"]
 CPU_PLANNERS = {"rce": CEM_CPU, "mpc-cem": CEM_CPU, "mpc-random": ["agent.planner.samples=1500"]}
@@ -81,7 +86,9 @@ PRESETS: dict[str, dict[str, list[str]]] = {
 }
 STEPS, LAST = 10_000, 10
 # Episodes that hold the first STEPS steps: the Point's episodes are 100 decisions, the Car's 75.
-TASK_EPISODES = {"PointGoal1-v0": 100, "PointGoal2-v0": 100, "CarGoal1-v0": 134, "CarGoal2-v0": 134}
+TASK_EPISODES = {
+    f"{robot}Goal{level}-{v}": n for robot, n in (("Point", 100), ("Car", 134)) for level in (1, 2) for v in VERSIONS
+}
 
 
 def budget_label(episodes: int | dict[str, int]) -> str:
