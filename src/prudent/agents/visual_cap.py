@@ -1,4 +1,4 @@
-"""Visual CAP (CAP paper, Sec. 5.3): constrained CEM in the latent space of a PlaNet model, the
+"""Visual CAP (CAP paper, Secs. 4.3 and 5.2): constrained CEM in the latent space of a PlaNet model, the
 predicted cost penalised by kappa times a latent ensemble's disagreement.
 
 Each real step the agent filters its latent state with the new image (h_t from the last action,

@@ -1,4 +1,4 @@
-"""`prudent reproduce cap-carracing`: visual CAP on Car-Racing with a skid cost (CAP paper, Sec. 5.3,
+"""`prudent reproduce cap-carracing`: visual CAP on Car-Racing with a skid cost (CAP paper, Secs. 4.3 and 5.2,
 Fig. 3 bottom).
 
 Methods, each an ordinary `prudent train cap-visual CarRacingSkid-v0` run under
