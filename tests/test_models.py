@@ -236,3 +236,20 @@ def test_lightgbm_margin_early_stopping_keeps_the_decisions_it_is_sure_of():
     hasty = LightGBMCost(dataclasses.replace(stopped.cfg, early_stop_margin=0.05))  # stops after 10 trees
     hasty.model = exact.model
     assert (hasty.predict(xt) != stopped.predict(xt)).any()
+
+
+@pytest.mark.parametrize("head", ["gaussian", "cmbpo"])
+def test_predicted_std_is_the_datas_noise_in_data_units(head):
+    """Noise of sd 0.5 and 3.0 on a state change of scale 10: the predicted std reads those in the
+    data's units (a std scaled as a variance, or left normalised, would be far off)."""
+    gen = torch.Generator().manual_seed(0)
+    n = 2000
+    obs, act = torch.rand((n, 2), generator=gen) * 20 - 10, torch.rand((n, 1), generator=gen) * 2 - 1
+    signal = torch.stack([torch.sin(obs[:, 0] / 3) * 4, act[:, 0] * 10], 1)
+    nxt = obs + signal + torch.tensor([0.5, 3.0]) * torch.randn((n, 2), generator=gen)
+    cfg = DynamicsConfig(members=3, elites=2, hidden=(32, 32), head=head, max_epochs=40, batch_size=128, lr=3e-3)
+    model = EnsembleDynamics(2, 1, cfg, seed=0)
+    model.fit(obs, act, nxt)
+    w = model.planning_weights()
+    _, std = model.predict(obs[:500].expand(2, -1, -1), act[:500].expand(2, -1, -1), w)
+    np.testing.assert_allclose(std.detach().mean((0, 1)).numpy(), [0.5, 3.0], rtol=0.3)

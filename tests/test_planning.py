@@ -256,6 +256,28 @@ def test_prefix_cost_mode_scores_the_worst_prefix_and_rejects_front_loaded_plans
     assert elites.constrained(ret, costs("episode_prefix"), k=1, threshold=8.0, min_feasible=1).tolist() == [1]
 
 
+class SpreadingMockDynamics(MockDynamics):
+    """As MockDynamics, but member e predicts the std (e + 1) |action|: the members disagree."""
+
+    def predict(self, state, act, weights):
+        delta, std = super().predict(state, act, weights)
+        return delta, std * torch.arange(1, state.shape[0] + 1, dtype=torch.float32).view(-1, 1, 1)
+
+
+def test_cap_penalty_is_the_largest_members_std_norm_not_the_mean_over_members():
+    E, P, N, H = 3, 2, 4, 2
+    values = torch.tensor([0.1, 0.4, 0.0, 0.2])
+    actions = values.view(N, 1, 1).expand(N, H, 2)
+    zero = lambda s, a, s2: torch.zeros(s.shape[:-1])  # noqa: E731
+    cfg = RolloutConfig(propagation="ts", particles=P, noise=False, cost_mode="episode")
+    _, cost = rollout_scores(
+        SpreadingMockDynamics(), mock_weights(E), torch.zeros(2), actions, RolloutFunctions(zero, zero), cfg,
+        torch.Generator(), kappa=1.0, episode_scale=1.0,
+    )  # fmt: skip
+    # the largest member's u = 3 * sqrt(2) |a| (the mean over members would be 2 * sqrt(2) |a|)
+    assert torch.allclose(cost, 3.0 * 2**0.5 * values, atol=1e-5)
+
+
 def test_cap_penalty_decides_feasibility_per_candidate():
     """Zero real cost everywhere: without the penalty every candidate is feasible and the elite is
     the largest action; with kappa = 2 the penalty kappa * u (u = sqrt(2) |a|) makes the large
