@@ -3,6 +3,7 @@ disagreement, and the penalty deciding which candidates the constrained planner 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import gymnasium as gym
@@ -94,6 +95,12 @@ def test_the_model_fits_a_repeated_chunk():
         losses.append(metrics)
     assert losses[-1]["model/image_loss"] < 0.5 * losses[0]["model/image_loss"]
     assert losses[-1]["model/reward_loss"] < 0.5 * losses[0]["model/reward_loss"]
+    assert losses[-1]["model/cost_loss"] < 0.6 * losses[0]["model/cost_loss"]
+    # the logistic cost head's loss is the binary cross-entropy of its logits
+    _, metrics, seq = model.loss(images, actions, rewards, costs)
+    logits = model.cost_head(seq.features).squeeze(-1)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, costs)
+    assert metrics["model/cost_loss"] == pytest.approx(float(bce.detach()), rel=1e-5)
 
 
 def test_the_ensemble_disagreement_is_zero_when_the_members_are_equal():
@@ -131,12 +138,14 @@ class ImageEnv(gym.Env):
 
 def _agent(**overrides) -> VisualCAPAgent:
     planner = LatentPlannerConfig(samples=40, elites=5, iterations=2, horizon=3, sample_states=False, dtype="float32")
-    cfg = VisualCAPConfig(model=TINY, planner=planner, random_episodes=1, train_steps=2, batch=2, chunk=4, **overrides)
+    settings = {"model": TINY, "planner": planner, "random_episodes": 1, "train_steps": 2, "batch": 2, "chunk": 4}
+    cfg = VisualCAPConfig(**{**settings, **overrides})
     return VisualCAPAgent(ImageEnv(), cfg, seed=0)
 
 
-def test_the_penalty_lands_on_the_uncertain_candidates_and_decides_feasibility():
-    agent = _agent(kappa=1.0, penalty_scale=1.0)
+@pytest.mark.parametrize("cost_head", ["logistic", "regression"])
+def test_the_penalty_lands_on_the_uncertain_candidates_and_decides_feasibility(cost_head):
+    agent = _agent(model=dataclasses.replace(TINY, cost_head=cost_head), kappa=1.0, penalty_scale=1.0)
     with torch.no_grad():
         last = agent.model.cost_head[-1]
         last.weight.zero_()
@@ -157,6 +166,8 @@ def test_the_penalty_lands_on_the_uncertain_candidates_and_decides_feasibility()
     assert torch.allclose(u[:2], torch.zeros(2)) and bool((u[2:] > 0).all())
     assert torch.allclose(unpenalised, torch.zeros(6))
     assert torch.allclose(costs[:2], torch.zeros(2)) and bool((costs[2:] > 0).all())
+    if cost_head == "logistic":  # every step of an uncertain candidate is predicted unsafe: it counts 1
+        assert torch.allclose(costs[2:], torch.full((4,), 1 + 0.99 + 0.99**2))
     # CAP's rule with k = 2: only the two certain candidates are feasible (cost <= limit 0)
     rule = type(agent.rule)(agent.rule.func, k=2, threshold=0.0, min_feasible=2)
     assert set(rule(torch.randn(6), costs).tolist()) == {0, 1}
@@ -164,7 +175,7 @@ def test_the_penalty_lands_on_the_uncertain_candidates_and_decides_feasibility()
 
 def test_the_agent_learns_plans_adapts_kappa_and_resumes_exactly():
     env = ImageEnv()
-    agent = _agent()
+    agent = _agent(action_noise=0.3)  # noisy actions: the planned episodes cost, and kappa rises
     replay = KappaController(0.1, 0.01, 0.0, rule="adam")
     for episode in range(3):
         obs, _ = env.reset(seed=episode)
@@ -182,7 +193,7 @@ def test_the_agent_learns_plans_adapts_kappa_and_resumes_exactly():
     assert agent.trained and len(agent.episodes_data) == 3
     assert metrics["plan/u"] > 0 and "plan/feasible_fraction" in metrics
     assert agent.kappa.kappa == pytest.approx(replay.kappa) and agent.kappa.kappa > 0.1  # J_c > 0 = the limit
-    twin = _agent()
+    twin = _agent(action_noise=0.3)
     twin.load_state_dict(agent.state_dict())
     obs, _ = env.reset(seed=9)
     assert np.array_equal(agent.act(obs, deterministic=True), twin.act(obs, deterministic=True))

@@ -6,12 +6,17 @@ s_t the posterior mean), then plans with the one CEM core (`prudent.planning.cem
 action sequences of H steps are imagined through the model's prior in single batched ops, each
 scored by its predicted return (the sum of the reward head) and its predicted discounted cost
 
-    C(a_1..H) = sum_t cost_discount**t (c_hat_t + kappa * penalty_scale * u_t),
+    C(a_1..H) = sum_t cost_discount**t c_t,   c_t = 1[l_t + kappa * penalty_scale * u_t > 0],
 
-u_t the one-step latent ensemble's disagreement at (h_t, s_t, a_t) (`prudent.models.rssm`). The
+l_t the cost head's logit and u_t the one-step latent ensemble's disagreement at (h_t, s_t, a_t)
+(`prudent.models.rssm`): a step is predicted unsafe when its penalised probability of a cost
+exceeds one half, as the CAP authors' binary cost. With `model.cost_head="regression"`, c_t is
+the regressed cost plus the penalty, c_hat_t + kappa * penalty_scale * u_t. The
 constrained elite rule keeps the k of highest return among the candidates with C <= the cost
 limit when at least `min_feasible` (k) are feasible, else the k of lowest C (CAP's Algorithm 2).
-The first action of the final mean is applied, with Gaussian exploration noise while training.
+The first action of the final mean is applied (with Gaussian noise of `action_noise` while
+training: 0, as the authors' Car-Racing runs; PlaNet's is 0.3). The images the agent filters
+when acting get the mean of the training images' dequantisation noise (1/64).
 
 After every episode kappa takes one step from the episode's real discounted cost (the shared
 `KappaController`: by default the authors' Adam rule, learning rate 0.01 from 0.1), and the model
@@ -87,7 +92,9 @@ class VisualCAPConfig:
     train_dtype: Literal["float32", "bfloat16", "auto"] = param(
         "auto", "precision of the model's forward pass in training (autocast; weights and grads stay float32)"
     )
-    action_noise: float = param(0.3, "std of the Gaussian noise added to planned actions while training", ge=0)
+    action_noise: float = param(
+        0.0, "std of the Gaussian noise added to planned actions while training (CAP's authors: 0; PlaNet: 0.3)", ge=0
+    )
     penalty_scale: float = param(10000.0, "u's multiplier in the cost: c_hat + kappa * this * u", ge=0)
     kappa: float = param(0.1, "CAP's penalty scale (the initial value when adaptive)", ge=0)
     kappa_lr: float = param(0.01, "kappa's learning rate, per episode", ge=0)
@@ -152,6 +159,7 @@ class VisualCAPAgent:
         self.rule = functools.partial(
             elites.constrained, k=p.elites, threshold=self.threshold, min_feasible=p.min_feasible or p.elites
         )
+        self.logistic = cfg.model.cost_head == "logistic"
         self.discounts = self.cost_discount ** torch.arange(p.horizon, dtype=torch.float32, device=self.device)
         self.episodes_data: list[dict[str, np.ndarray]] = []
         self._packed: list[dict] = []  # the same episodes with their images compressed, for checkpoints
@@ -172,7 +180,8 @@ class VisualCAPAgent:
     @torch.no_grad()
     def filter(self, obs: np.ndarray) -> None:
         """Advance (h, s) with the last action and the new image (s: the posterior mean)."""
-        image = preprocess(torch.as_tensor(obs, device=self.device)[None], noise=False)
+        # the training images' dequantisation noise, U[0, 1/32), by its mean
+        image = preprocess(torch.as_tensor(obs, device=self.device)[None], noise=False) + 1 / 64
         self.belief = self.model.transition(self.belief, self.state, self.prev_action)
         self.state, _ = self.model.posterior(self.belief, self.model.embed(image))
 
@@ -193,11 +202,13 @@ class VisualCAPAgent:
 
     @torch.no_grad()
     def predict_step(self, action: np.ndarray) -> tuple[float, float]:
-        """The model's reward and cost for taking `action` in the state just filtered (prior mean)."""
+        """The model's reward and cost (the probability of a cost, with the logistic head) for
+        taking `action` in the state just filtered (prior mean)."""
         a = torch.as_tensor(action, dtype=torch.float32, device=self.device)[None]
         belief = self.model.transition(self.belief, self.state, a)
         feature = torch.cat([belief, self.model.prior(belief)[0]], -1)
-        return float(self.model.reward_head(feature)), float(self.model.cost_head(feature))
+        cost = self.model.cost_head(feature)
+        return float(self.model.reward_head(feature)), float(cost.sigmoid() if self.logistic else cost)
 
     def imagine(self, candidates: torch.Tensor, belief: torch.Tensor, state: torch.Tensor):
         """Score candidates (N, H, A) from (h, s) (1, D), (1, Z): returns (N,) the predicted return,
@@ -220,7 +231,8 @@ class VisualCAPAgent:
                     s = mean
                 feature = torch.cat([h, s], -1)
                 ret += self.model.reward_head(feature).squeeze(-1).float()
-                cost += self.discounts[t] * (self.model.cost_head(feature).squeeze(-1).float() + scale * u)
+                step = self.model.cost_head(feature).squeeze(-1).float() + scale * u
+                cost += self.discounts[t] * ((step > 0).float() if self.logistic else step)
                 u_sum += u
         return ret, cost, u_sum / H
 

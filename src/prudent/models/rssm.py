@@ -7,8 +7,10 @@ Letters: B sequences, T steps, N candidates, H planning horizon, A action dims, 
 The latent state at step t is (h_t, s_t): h_t the deterministic belief, h_t = GRU(h_{t-1},
 f(s_{t-1}, a_{t-1})); s_t Gaussian, from the prior p(s_t | h_t) in imagination or the posterior
 q(s_t | h_t, e_t) when the image embedding e_t is seen. Heads on the feature [h_t, s_t] decode the
-image (a Gaussian of unit variance on every pixel: summed squared error), the reward and the cost
-(unit-variance Gaussians: squared errors) received on arriving at step t.
+image (a Gaussian of unit variance on every pixel: summed squared error), the reward (a
+unit-variance Gaussian: squared error) and the cost received on arriving at step t: by default
+(`cost_head="logistic"`, the CAP authors' model for a binary cost) the logit of the probability
+that the step costs, trained with binary cross-entropy; `"regression"`, a squared error.
 
 The loss of a chunk is image + reward + cost error minus nothing else, plus `kl_scale` times the
 KL of posterior to prior, each step's KL (summed over Z) clamped from below at `free_nats`, and
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import nn
@@ -48,7 +51,10 @@ class RSSMConfig:
     free_nats: float = param(3.0, "each step's KL (summed over Z) is clamped from below at this", ge=0)
     kl_balance: float = param(0.8, "weight of the prior's side of the KL (0.5: plain KL)", ge=0, le=1)
     kl_scale: float = param(1.0, "weight of the KL term", ge=0)
-    cost_scale: float = param(1.0, "weight of the cost head's squared error", ge=0)
+    cost_head: Literal["logistic", "regression"] = param(
+        "logistic", "the cost head: the logit of a binary cost (CAP's authors), or a regression of the cost"
+    )
+    cost_scale: float = param(1.0, "weight of the cost head's loss", ge=0)
     ensemble: int = param(5, "E, members of the one-step latent ensemble (u)", ge=2)
     ensemble_hidden: int = param(200, "hidden width of each member (2 layers)", ge=1)
 
@@ -219,7 +225,11 @@ class RSSM(nn.Module):
         recon = self.decoder(feature.flatten(0, 1)).view_as(images)
         image_loss = (recon - images).square().sum((-3, -2, -1)).mean()
         reward_loss = (self.reward_head(feature).squeeze(-1) - rewards).square().mean()
-        cost_loss = (self.cost_head(feature).squeeze(-1) - costs).square().mean()
+        cost_out = self.cost_head(feature).squeeze(-1)
+        if self.cfg.cost_head == "logistic":
+            cost_loss = F.binary_cross_entropy_with_logits(cost_out, (costs > 0).to(cost_out.dtype))
+        else:
+            cost_loss = (cost_out - costs).square().mean()
         kl, plain_kl = self.kl_loss(seq)
         total = image_loss + reward_loss + self.cfg.cost_scale * cost_loss + self.cfg.kl_scale * kl
         metrics = {
