@@ -51,6 +51,29 @@ def test_cem_finds_the_optimum_of_a_quadratic():
     assert torch.allclose(result.plan, target, atol=0.02)
 
 
+def test_cem_stops_once_the_sampling_variance_falls_under_epsilon():
+    target = torch.tensor([[0.3, -0.6], [0.5, 0.1], [-0.2, 0.8]])
+
+    def objective(x):
+        return -((x - target) ** 2).sum((1, 2)), torch.zeros(len(x))
+
+    rule = functools.partial(elites.top_k, k=30)
+
+    def run(epsilon, iterations=20):
+        return cem(
+            objective, torch.zeros(3, 2), torch.full((3, 2), 0.5), LOW, HIGH, rule, 300, iterations, alpha=0.1,
+            epsilon=epsilon, generator=torch.Generator().manual_seed(0),
+        )  # fmt: skip
+
+    # the variance starts at 0.25 and shrinks about 3x an iteration: under 1e-3 at iteration 6, 1e-6 at 12
+    loose, tight, never = run(1e-3), run(1e-6), run(0.0)
+    assert never.iterations == 20 and 1 < loose.iterations < tight.iterations < 20
+    for stopped in (loose, tight):  # the same draws up to the stop: a plain run of that many iterations
+        assert torch.equal(stopped.plan, run(0.0, stopped.iterations).plan)
+        assert stopped.evaluated == 300 * stopped.iterations
+    assert not torch.equal(loose.plan, never.plan)
+
+
 def linear_problem(x):
     """return = sum of actions, cost = first action dimension: optimum under cost <= C is x0 = C, x1 = 1."""
     return x.sum((1, 2)), x[:, 0, 0]
