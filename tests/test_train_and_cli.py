@@ -462,6 +462,10 @@ def test_status_tells_a_running_run_from_a_finished_an_interrupted_and_a_killed_
     assert main(["status", str(tmp_path / "runs")]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert "unreadable: ConfigError" in out and "malformed YAML" in out and all(name in out for name in names)
+    from prudent.train.status import EMPTY_STATE, run_state_or_error
+
+    unreadable = run_state_or_error(tmp_path / "runs" / "old")
+    assert unreadable["state"] == "unreadable" and unreadable.keys() == EMPTY_STATE.keys() == done.keys()
     # a running run's record leaves out its process and machine
     copy_record(tmp_path / "runs" / "live", tmp_path / "record")
     recorded = json.loads((tmp_path / "record" / "summary.json").read_text())

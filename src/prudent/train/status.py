@@ -157,6 +157,14 @@ def run_state(run_dir: Path, now: float | None = None) -> dict:
     }
 
 
+# A run's row before anything of it is read: every key of `run_state`, empty.
+EMPTY_STATE: dict = {
+    "run": None, "algo": None, "env": None, "seed": None, "episodes": 0, "planned_episodes": None,
+    "max_env_steps": None, "env_steps": 0, "checkpoint": None, "last10_return": None, "last10_cost": None,
+    "violations": 0, "state": None, "error": None, "idle_s": None, "eta_s": None,
+}  # fmt: skip
+
+
 def run_state_or_error(run_dir: Path, now: float | None = None) -> dict:
     """`run_state`, or for a run folder whose files cannot be read (a malformed config.yaml,
     summary.json or progress.csv) a row in state `unreadable` naming the problem, so that one
@@ -164,9 +172,4 @@ def run_state_or_error(run_dir: Path, now: float | None = None) -> dict:
     try:
         return run_state(run_dir, now)
     except (PrudentError, ValueError, OSError, KeyError, TypeError) as err:
-        return {
-            "run": str(run_dir), "algo": None, "env": None, "seed": None, "episodes": 0, "planned_episodes": None,
-            "max_env_steps": None, "env_steps": 0, "checkpoint": None, "last10_return": None, "last10_cost": None,
-            "violations": 0, "state": "unreadable", "error": f"{type(err).__name__}: {err}", "idle_s": None,
-            "eta_s": None,
-        }  # fmt: skip
+        return {**EMPTY_STATE, "run": str(run_dir), "state": "unreadable", "error": f"{type(err).__name__}: {err}"}
