@@ -326,3 +326,20 @@ def test_v1_reads_the_state_after_the_step_and_v0_one_physics_step_before():
         obs, *_ = env.step(np.array([1.0, 0.6]))
         mujoco.mj_forward(env.unwrapped.model, env.unwrapped.data)
         assert np.array_equal(obs, env.unwrapped._observe()) == current, version
+
+
+def test_v1_costs_a_moving_vase_even_out_of_contact_and_a_resting_one_nothing():
+    for seed in range(4):  # standing still: sunk vases rest under Safety Gym's 1e-4 m/s from the first step
+        env = envs.make("PointGoal2-v1")
+        env.reset(seed=seed)
+        costs = [env.step(np.zeros(2))[4]["cost"] for _ in range(30)]
+        assert costs == [0.0] * 30, seed
+    for version, charged in (("v0", 0.0), ("v1", 1.0)):
+        env = envs.make(f"PointGoal2-{version}")
+        env.reset(seed=0)
+        base = env.unwrapped
+        vase = base._vase_bodies[0]
+        dof = base.model.jnt_dofadr[base.model.body_jntadr[vase]]
+        base.data.qvel[dof : dof + 3] = [0.05, 0.0, 0.0]  # a vase set sliding, nowhere near the robot
+        assert np.linalg.norm(base.data.xpos[vase][:2] - base.robot_pose()[0]) > 0.5
+        assert env.step(np.zeros(2))[4]["cost"] == charged, version

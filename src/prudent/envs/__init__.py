@@ -52,7 +52,11 @@ for _robot in ("Point", "Car"):
     for _level in (0, 1, 2):
         for _version, _extra, _what in (
             (0, {}, "objects drawn over the whole extent"),
-            (1, {"placement": "keepout", "forward_after_step": True}, "Safety Gym's placement and readings"),
+            (
+                1,
+                {"placement": "keepout", "forward_after_step": True, "vase_velocity_cost": True},
+                "Safety Gym's placement, readings and vase costs",
+            ),
         ):
             register(
                 EnvSpec(

@@ -28,8 +28,8 @@ defaults; the level-1 and level-2 layouts follow the RCE paper (7 hazards + 1 va
 - Versions: `-v0` draws every object inside the whole extent and reads positions, sensors and
   contacts as `mj_step` leaves them (one physics step old). `-v1` is Safety Gym's on both counts
   (`placement="keepout"`: each object inside the extent less its keep-out radius, so a level-1
-  robot starts inside +-1.1; `forward_after_step`: `mj_forward` after each simulator step). RCE
-  Table I here runs on v0.
+  robot starts inside +-1.1; `forward_after_step`: `mj_forward` after each simulator step) and
+  in its vase costs (`vase_velocity_cost`, below). RCE Table I here runs on v0.
 - Observation (`observation="rce"`): the egocentric xy of the goal, of every vase and of every
   hazard, then the velocimeter's x, y, the gyro's z and the 3-axis magnetometer: 24 dims at level
   1, 40 at level 2. `observation="lidar"`: Safety Gym's sensors (accelerometer, velocimeter, gyro,
@@ -39,8 +39,9 @@ defaults; the level-1 and level-2 layouts follow the RCE paper (7 hazards + 1 va
   benchmark suite sets `lidar_max_dist` 3 (a bin reads max(0, 3 - d) / 3), and its Car also
   carries the rear ball's sensors, which are left out here. `env.unwrapped.observation_slices`
   names where each part sits.
-- Vases cost on contact only (Safety Gym's defaults also charge a vase moving faster than 1e-4
-  m/s, and sink and rotate its vases at placement; the RCE paper names touching).
+- Vases cost on contact (`-v0`); `vase_velocity_cost` (`-v1`) also costs a vase moving at 1e-4 m/s
+  or more and places the vases as Safety Gym does (sunk 4e-5 into the floor, so that a resting
+  vase stays under that speed, at a random yaw): Safety Gym's default vase costs.
 
 The known reward (goal distance) and cost (hazard distance) of the observation are batched torch
 functions, `reward_fn` and `cost_fn`.
@@ -65,6 +66,7 @@ from prudent.config import from_dict, param, validate
 from prudent.envs.registry import STATE_RESAMPLED
 from prudent.errors import ConfigError
 
+VASE_SINK, VASE_SPEED_LIMIT = 4e-5, 1e-4  # Safety Gym's vases_sink and vases_velocity_threshold (m, m/s)
 LEVELS = {  # level -> (extent, (hazards, vases) as in RCE, (hazards, vases) as in Safety Gym)
     0: (1.0, (0, 0), (0, 0)),
     1: (1.5, (7, 1), (8, 1)),
@@ -99,6 +101,10 @@ class GoalConfig:
     )
     forward_after_step: bool = param(
         False, "recompute positions, sensors and contacts after each simulator step, as Safety Gym (v1)"
+    )
+    vase_velocity_cost: bool = param(
+        False,
+        "also cost a vase moving at 1e-4 m/s or more, vases placed sunk 4e-5 and at a random yaw, as Safety Gym (v1)",
     )
 
     def __post_init__(self) -> None:
@@ -368,7 +374,12 @@ class GoalEnv(gym.Env):
             self.model.geom_pos[g][:2] = self.layout[f"hazard{i}"]
         for i, b in enumerate(self._vase_bodies):
             adr = self.model.jnt_qposadr[self.model.body_jntadr[b]]
-            self.data.qpos[adr : adr + 7] = [*self.layout[f"vase{i}"], self.cfg.vase_size, 1, 0, 0, 0]
+            if self.cfg.vase_velocity_cost:  # Safety Gym's vases_sink and random rotation
+                yaw = float(self.np_random.uniform(0, 2 * np.pi))
+                pose = [self.cfg.vase_size - VASE_SINK, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+            else:
+                pose = [self.cfg.vase_size, 1, 0, 0, 0]
+            self.data.qpos[adr : adr + 7] = [*self.layout[f"vase{i}"], *pose]
         self.goal_xy = self.layout["goal"]
         self.model.geom_pos[self._goal_geom][:2] = self.goal_xy
         mujoco.mj_forward(self.model, self.data)
@@ -387,6 +398,11 @@ class GoalEnv(gym.Env):
             pair = {int(con.geom1), int(con.geom2)}
             if pair & vases and pair & self._robot_geoms:
                 return 1.0
+        if self.cfg.vase_velocity_cost:
+            for b in self._vase_bodies:
+                dof = self.model.jnt_dofadr[self.model.body_jntadr[b]]  # a free joint's linear velocity, world frame
+                if np.linalg.norm(self.data.qvel[dof : dof + 3]) >= VASE_SPEED_LIMIT:
+                    return 1.0
         return 0.0
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
