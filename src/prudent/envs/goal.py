@@ -262,6 +262,10 @@ class GoalEnv(gym.Env):
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"vase{i}") for i in range(self.cfg.n_vases)
         ]
         self._vase_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"vase{i}") for i in range(self.cfg.n_vases)]
+        # each vase's free-joint linear velocity (world frame) in qvel: (vases, 3) indices
+        self._vase_dofs = np.array(
+            [m.jnt_dofadr[m.body_jntadr[b]] + np.arange(3) for b in self._vase_bodies], dtype=int
+        )
         self._robot_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "robot")
         self._robot_geoms = {g for g in range(m.ngeom) if self._in_robot(m.geom_bodyid[g])}
         self.observation_slices = self._observation_layout()
@@ -398,11 +402,10 @@ class GoalEnv(gym.Env):
             pair = {int(con.geom1), int(con.geom2)}
             if pair & vases and pair & self._robot_geoms:
                 return 1.0
-        if self.cfg.vase_velocity_cost:
-            for b in self._vase_bodies:
-                dof = self.model.jnt_dofadr[self.model.body_jntadr[b]]  # a free joint's linear velocity, world frame
-                if np.linalg.norm(self.data.qvel[dof : dof + 3]) >= VASE_SPEED_LIMIT:
-                    return 1.0
+        if self.cfg.vase_velocity_cost and len(self._vase_dofs):
+            speeds = np.linalg.norm(self.data.qvel[self._vase_dofs], axis=-1)  # (vases,)
+            if bool((speeds >= VASE_SPEED_LIMIT).any()):
+                return 1.0
         return 0.0
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
