@@ -1,7 +1,7 @@
 # RCE (Liu et al. 2021, Alg. 2 and Eq. 3): deterministic ensemble of 4 x (3 x 1024) on random 80%
 # subsets; LightGBM cost classifier; cost = sum_t 0.4^t max over members 1[unsafe], feasible iff 0;
-# 500 samples, 8 iterations, 12 elites (fewer than 5 feasible: topped up to 5 with the lowest costs,
-# the authors' minimum), smoothing 0.1, stop at variance 0.01.
+# 500 samples, 8 iterations, 12 elites (1-4 feasible: topped up to 5 with the lowest costs, the
+# authors' minimum; none: the 12 of lowest cost), smoothing 0.1, stop at variance 0.01.
 agent:
   # random 50-step episodes seed the buffer, not counted (REFERENCE.md: 1,000); refit after every
   # episode (the paper's Algorithm 3; the authors' run.py refits every 10)

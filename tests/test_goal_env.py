@@ -343,3 +343,12 @@ def test_v1_costs_a_moving_vase_even_out_of_contact_and_a_resting_one_nothing():
         base.data.qvel[dof : dof + 3] = [0.05, 0.0, 0.0]  # a vase set sliding, nowhere near the robot
         assert np.linalg.norm(base.data.xpos[vase][:2] - base.robot_pose()[0]) > 0.5
         assert env.step(np.zeros(2))[4]["cost"] == charged, version
+
+
+@pytest.mark.parametrize("algo", ["rce", "mpc-cem", "mpc-random"])
+def test_every_version_of_a_car_task_gets_the_cars_ensemble(algo):
+    from prudent.train.loop import resolve_config
+
+    members = {v: resolve_config(algo, f"CarGoal1-{v}")[1].dynamics.members for v in ("v0", "v1")}
+    point = resolve_config(algo, "PointGoal1-v1")[1].dynamics.members
+    assert members == {"v0": 5, "v1": 5} and point == 4  # the RCE paper's 5 members for the Car, 4 for the Point

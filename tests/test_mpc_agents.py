@@ -374,6 +374,15 @@ def test_plan_metrics_count_the_decisions_whose_last_iteration_fell_back():
             assert agent.last_plan.feasible == (0 if expected else agent.cfg.planner.samples)
         metrics = agent.plan_metrics()
         assert (metrics["plan/no_feasible"], metrics["plan/few_feasible"]) == (expected, 0.0)
+    from prudent.planning.cem import PlanResult
+
+    needed = agent.cfg.planner.min_feasible or agent.cfg.planner.elites
+    plan = torch.zeros(agent.cfg.planner.horizon, 2)
+    for n_feasible in (0, 1, needed - 1, needed, 7 * needed):  # scripted decisions: one of none, two of few
+        agent.plan = lambda obs, n=n_feasible: PlanResult(plan, 0.0, 0.0, 0.5, 1, 1, feasible=n)
+        agent.act(obs)
+    metrics = agent.plan_metrics()
+    assert (metrics["plan/no_feasible"], metrics["plan/few_feasible"]) == (0.2, 0.4)
     _, pets, obs = agent_with_random_data("pets", 40)
     pets.episodes = pets.cfg.random_episodes
     pets.fit()

@@ -137,6 +137,16 @@ def test_few_feasible_candidates_are_topped_up_to_the_minimum_and_the_best_of_th
     assert float(pick_best(candidates, returns, costs, idx, threshold=0.0)) == 23.0  # the best feasible
     # CCEM (min_feasible = k): the k of lowest cost, the feasible ones first
     assert elites.constrained(returns, costs, k=6, threshold=0.0).tolist() == [23, 31, 7, 0, 1, 2]
+    # a minimum above k: k feasible are enough (never more than k elites)
+    assert elites.constrained(returns, costs, k=2, threshold=0.0, min_feasible=5).tolist() == [23, 31]
+    # the top-up ranks equal costs by return with tie_break
+    tied_costs = costs.clone()
+    tied_costs[[0, 1, 2]] = 0.05  # the three cheapest infeasible ones, tied
+    assert elites.constrained(returns, tied_costs, k=12, threshold=0.0, min_feasible=4).tolist()[3] == 0
+    returns_up = returns.clone()
+    returns_up[2] = 99.0
+    picked = elites.constrained(returns_up, tied_costs, k=12, threshold=0.0, min_feasible=4, tie_break=True)
+    assert picked.tolist() == [23, 31, 7, 2]
     # none feasible: the lowest cost, its ties broken by return
     tied = torch.tensor([0.5, 0.2, 0.2, 0.9])
     assert float(pick_best(candidates[:4], torch.tensor([3.0, 1.0, 2.0, 9.0]), tied, torch.arange(4), 0.0)) == 2.0

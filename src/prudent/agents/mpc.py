@@ -64,8 +64,8 @@ class PlannerConfig:
     rule: Literal["top_k", "constrained"] = param("top_k", "elite rule (prudent.planning.elites)")
     min_feasible: int = param(
         0,
-        "constrained rule: feasible candidates needed to rank by return; fewer are topped up to this many "
-        "with the lowest costs (0: = elites, CCEM)",
+        "constrained rule: feasible candidates needed to rank by return; fewer (but some) are topped up to "
+        "this many with the lowest costs, none gives the elites of lowest cost (0: = elites, CCEM)",
         ge=0,
     )
     tie_break: bool = param(False, "constrained rule: rank equal-cost fallback elites by return")

@@ -95,7 +95,7 @@ class VisualCAPConfig:
     action_noise: float = param(
         0.0, "std of the Gaussian noise added to planned actions while training (CAP's authors: 0; PlaNet: 0.3)", ge=0
     )
-    penalty_scale: float = param(10000.0, "u's multiplier in the cost: c_hat + kappa * this * u", ge=0)
+    penalty_scale: float = param(10000.0, "u's multiplier: a step's cost logit (or cost) + kappa * this * u", ge=0)
     kappa: float = param(0.1, "CAP's penalty scale (the initial value when adaptive)", ge=0)
     kappa_lr: float = param(0.01, "kappa's learning rate, per episode", ge=0)
     adaptive_kappa: bool = param(True, "adapt kappa from each real episode's cost (CAP); false: fixed kappa")

@@ -24,17 +24,18 @@ def constrained(
 ) -> torch.Tensor:
     """Constrained CEM: elites among the feasible candidates (cost <= threshold), best first.
 
-    - At least `min_feasible` feasible: the up-to-k of highest return among them.
+    - At least `min_feasible` (at most k) feasible: the up-to-k of highest return among them.
     - Fewer, but some: all of them (highest return first), topped up to `min_feasible` elites with
       the infeasible candidates of lowest cost. With `min_feasible = k` this is CAP's Algorithm 2
-      (CCEM: the k of lowest cost); with RCE's minimum of 5 (the authors' code) a few feasible plans
-      are not outweighed by many infeasible ones.
+      (CCEM: the k of lowest cost); with RCE's minimum of 5 a few feasible plans are not outweighed
+      by many infeasible ones (the RCE authors' code also refits on 5 there, filled from the
+      lowest costs, which repeats the feasible ones).
     - None: the k of lowest cost (RCE Algorithm 2, line 6).
 
-    With `tie_break`, candidates of equal cost in the last case are ranked by return (RCE's
-    discrete costs tie often; otherwise the tie is arbitrary).
+    With `tie_break`, infeasible candidates of equal cost are ranked by return (RCE's discrete
+    costs tie often; otherwise the tie is arbitrary).
     """
-    min_feasible = max(k if min_feasible is None else min_feasible, 1)
+    min_feasible = min(max(k if min_feasible is None else min_feasible, 1), k)  # never more elites than k
     feasible = costs <= threshold
     n_feasible = int(feasible.sum())
     if n_feasible >= min_feasible:
@@ -44,7 +45,9 @@ def constrained(
         best = torch.where(feasible)[0]
         best = best[torch.argsort(returns[best], descending=True, stable=True)]
         rest = torch.where(~feasible)[0]
-        rest = rest[torch.argsort(costs[rest], stable=True)][: min(k, min_feasible) - n_feasible]
+        if tie_break:  # equal costs by return
+            rest = rest[torch.argsort(-returns[rest], stable=True)]
+        rest = rest[torch.argsort(costs[rest], stable=True)][: min_feasible - n_feasible]
         return torch.cat([best, rest])
     if tie_break:
         order = torch.argsort(-returns, stable=True)

@@ -78,7 +78,8 @@ class TrainConfig:
 def resolve_config(
     algo: str, env_id: str, config_file: str | Path | None = None, overrides: list[str] | tuple = ()
 ) -> tuple[TrainConfig, Any]:
-    """Defaults < configs/ALGO.yaml < configs/envs/ENV.yaml (its family section, then its ALGO section)
+    """Defaults < configs/ALGO.yaml < configs/envs/ENV.yaml (its family section, then its ALGO section;
+    without that file, configs/envs/NAME.yaml of the id without its version, for every version)
     < config_file < overrides."""
     spec = algo_spec(algo)
     envs.spec(env_id)
@@ -89,6 +90,8 @@ def resolve_config(
     if preset.is_file():
         data = merge(data, load_yaml(preset))
     env_preset = CONFIG_DIR / "envs" / f"{env_id}.yaml"
+    if not env_preset.is_file():  # a preset for every version of the task
+        env_preset = CONFIG_DIR / "envs" / f"{env_id.rpartition('-v')[0] or env_id}.yaml"
     if env_preset.is_file():
         sections = load_yaml(env_preset)
         for key in (spec.family, algo):
