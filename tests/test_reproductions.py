@@ -167,7 +167,7 @@ def test_the_curves_trailing_mean_leaves_running_totals_as_logged():
     titles = trailing_titles(["cost", "cum_violations"], 10, {"cum_violations": "cumulative violations"})
     assert titles == {"cost": "cost, 10-episode trailing mean", "cum_violations": "cumulative violations"}
     # a committed baseline run with 409 violations: its cost curve smoothed, its running count not
-    run = ROOT / "docs/results/cmbpo/records/HalfCheetahSafe-v0/ppo-lag-s0"
+    run = ROOT / "docs/results/cmbpo/records-exact-batch/HalfCheetahSafe-v0/ppo-lag-s0"
     logged = read_progress(run / "progress.csv")
     curves = _measure(cmbpo.REPRODUCTION, [run], "ppo-lag", "HalfCheetahSafe-v0")["curves"]
     assert cmbpo.REPRODUCTION.curve_window == 10
