@@ -8,8 +8,9 @@ reaches the level (Table I's window, `prudent.experiments.cmbpo.first_safe_windo
 steps and the policy updates to its end, and the mean KL of those updates. CMBPO's updates are its
 `policy_epoch` column; an on-policy run's are its `updates` column.
 
-    python benchmarks/cmbpo_progress_per_update.py docs/results/cmbpo/records-exact-batch/HalfCheetahSafe-v0/cmbpo-s{0,1} \
-        docs/results/cmbpo/records-exact-batch/HalfCheetahSafe-v0/trpo-lag-s0 --levels 300,750,1000,1500,2250,3000 \
+    R=docs/results/cmbpo/records-exact-batch/HalfCheetahSafe-v0
+    python benchmarks/cmbpo_progress_per_update.py $R/cmbpo-s{0,1} $R/trpo-lag-s0 \
+        --levels 300,750,1000,1500,2250,3000 \
         [--out docs/results/raw/cmbpo-progress-per-update.json] [--plot docs/results/cmbpo-return-per-update.png]
 
 `--plot` draws each run's 10-episode mean return and cost against its policy updates.
