@@ -186,9 +186,11 @@ def test_resume_after_kill_matches_an_uninterrupted_run(kind, point, n, referenc
 @pytest.mark.parametrize("delay", [round(random.Random(seed).uniform(3.0, 9.0), 2) for seed in (0, 1)])
 def test_resume_after_a_kill_at_a_random_time(delay, reference, tmp_path):
     run_dir = tmp_path / "run"
-    if killed_run(run_dir, "mpc", "time", delay) != 0:  # 0: it finished first, on a fast machine
+    killed = killed_run(run_dir, "mpc", "time", delay) != 0  # 0: it finished first, on a fast machine
+    status = json.loads((run_dir / "summary.json").read_text())["status"]
+    if killed and status != "finished":  # "finished": killed after its last write, as it exited
         # SIGKILL: the summary still says running, in a process that is gone
-        assert json.loads((run_dir / "summary.json").read_text())["status"] == "running"
+        assert status == "running"
         assert run_state(run_dir, now=time.time() + 3600)["state"] == "stopped"
         resume(run_dir)
     assert rows(run_dir) == rows(reference["mpc"])

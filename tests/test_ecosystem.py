@@ -15,6 +15,8 @@ from prudent import envs
 def test_every_task_is_a_gymnasium_id(env_id):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # gymnasium's env checker finds nothing to warn about
+        # (but gymnasium's notice that a newer version of the task exists: v0 stays for its runs)
+        warnings.filterwarnings("ignore", message=r".*is out of date\. You should consider upgrading")
         env = gym.make(f"prudent/{env_id}")
         obs, _ = env.reset(seed=0)
         assert env.observation_space.contains(obs)
