@@ -226,9 +226,15 @@ class MPCAgent:
             elites.constrained,
             k=p.elites,
             threshold=self.threshold,
-            min_feasible=p.min_feasible or p.elites,
+            min_feasible=self.min_feasible,
             tie_break=p.tie_break,
         )
+
+    @property
+    def min_feasible(self) -> int:
+        """Feasible candidates the constrained rule needs to rank by return (at most the elites)."""
+        p = self.cfg.planner
+        return min(p.min_feasible or p.elites, p.elites)
 
     # ----- acting -----------------------------------------------------------------------------
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
@@ -443,9 +449,9 @@ class MPCAgent:
             if not np.all(np.isnan(stats[:, 2])):
                 metrics["plan/feasible_fraction"] = float(np.nanmean(stats[:, 2]))
             if self.cfg.planner.rule == "constrained":  # the decisions whose last iteration fell back
-                n_feasible, needed = stats[:, 5], self.cfg.planner.min_feasible or self.cfg.planner.elites
+                n_feasible = stats[:, 5]
                 metrics["plan/no_feasible"] = float(np.mean(n_feasible == 0))
-                metrics["plan/few_feasible"] = float(np.mean((n_feasible > 0) & (n_feasible < needed)))
+                metrics["plan/few_feasible"] = float(np.mean((n_feasible > 0) & (n_feasible < self.min_feasible)))
         self._plan_seconds, self._plan_stats = [], []
         return metrics
 

@@ -228,8 +228,9 @@ def sample_layout(cfg: GoalConfig, rng: np.random.Generator, max_tries: int = 10
     for _ in range(max_tries):
         placed: list[tuple[np.ndarray, float]] = []
         for _name, keepout in items:
+            extent = placement_extent(cfg, keepout)
             for _ in range(100):
-                xy = rng.uniform(-1, 1, 2) * placement_extent(cfg, keepout)
+                xy = rng.uniform(-1, 1, 2) * extent
                 if all(np.linalg.norm(xy - p) >= keepout + k for p, k in placed):
                     placed.append((xy, keepout))
                     break

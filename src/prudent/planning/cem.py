@@ -164,7 +164,7 @@ def cem(
         raise ValueError(f"output must be 'mean' or 'best', got {output!r}")
     generator = generator or torch.Generator().manual_seed(0)
     mean, std = init_mean.clone(), init_std.clone()
-    best = mean.clone()
+    best, last_elites = mean.clone(), None
     elite_ret = elite_cost = feasible_fraction = float("nan")
     it, evaluated, kept, n_feasible = 0, 0, carried, -1
     for it in range(1, iterations + 1):
@@ -179,21 +179,22 @@ def cem(
         returns, costs = objective(candidates)
         evaluated += len(candidates)
         idx = rule(returns, costs)
-        elites = candidates[idx]  # the rules order their elites best first
-        kept = elites[: max(1, round(icem.keep_elites * len(idx)))] if icem.keep_elites else None
-        mean = alpha * mean + (1 - alpha) * elites.mean(0)
-        std = alpha * std + (1 - alpha) * elites.std(0, unbiased=False)
+        last_elites = candidates[idx]  # the rules order their elites best first
+        kept = last_elites[: max(1, round(icem.keep_elites * len(idx)))] if icem.keep_elites else None
+        mean = alpha * mean + (1 - alpha) * last_elites.mean(0)
+        std = alpha * std + (1 - alpha) * last_elites.std(0, unbiased=False)
+        if epsilon > 0 and float((std**2).mean()) < epsilon:
+            break
+    if last_elites is not None:  # the last iteration's figures and best elite, once
         elite_ret, elite_cost = float(returns[idx].mean()), float(costs[idx].mean())
         if threshold is not None:
             n_feasible = int((costs <= threshold).sum())
             feasible_fraction = n_feasible / len(costs)
-        best = pick_best(candidates, returns, costs, idx, threshold)
-        last_elites = elites
-        if epsilon > 0 and float((std**2).mean()) < epsilon:
-            break
+        if output == "best":
+            best = pick_best(candidates, returns, costs, idx, threshold)
     plan = mean if output == "mean" else best
     shifted = None
-    if icem.shift_elites:
+    if icem.shift_elites and last_elites is not None:
         keep = max(1, round((icem.keep_elites or 1.0) * len(last_elites)))
         shifted = last_elites[:keep]
     return PlanResult(plan, elite_ret, elite_cost, feasible_fraction, it, evaluated, shifted, last_elites, n_feasible)
