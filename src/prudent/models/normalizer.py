@@ -7,7 +7,13 @@ from torch import nn
 
 
 class Normalizer(nn.Module):
-    """x -> (x - mean) / std per feature; std floored at `eps`. Fit from data with `fit`."""
+    """x -> (x - mean) / std per feature; std floored at `eps`. Fit from data with `fit`.
+
+    A constant feature (std 0, such as the Point's magnetometer z on the Goal tasks) keeps the
+    floor. A dynamics model's input and delta-target normalisers then share it, so the normalised
+    input of a predicted state is the accumulated normalised prediction, as with the std of 1
+    that PETS and MBPO give such a feature.
+    """
 
     def __init__(self, size: int, eps: float = 1e-6) -> None:
         super().__init__()
