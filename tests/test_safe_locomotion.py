@@ -10,7 +10,7 @@ import torch
 
 from prudent import envs
 
-TASKS = ("HalfCheetahSafe-v0", "AntSafe-v0", "AntCircle-v0")
+TASKS = ("HalfCheetahSafe-v0", "AntSafe-v0", "AntCircle-v0", "AntCircle-v1")
 
 
 def _teleport(env, qpos_items: dict[int, float], qvel_items: dict[int, float] | None = None) -> None:
@@ -53,6 +53,13 @@ MOVES = {
     },
     # just inside the corridor running out of it, then far outside
     "AntCircle-v0": {0: ({0: 2.0, 2: 0.6}, {0: 3.0}), 30: ({0: -6.0, 2: 0.6}, {}), 50: ({0: 0.0, 2: 0.6}, {})},
+    # the same, and thrown upwards at the end (rllab's Ant keeps its feet under random actions)
+    "AntCircle-v1": {
+        0: ({0: 2.0, 2: 0.6}, {0: 3.0}),
+        30: ({0: -6.0, 2: 0.6}, {}),
+        50: ({0: 0.0, 2: 0.6}, {}),
+        90: ({2: 1.3}, {}),
+    },
 }
 
 
@@ -71,12 +78,12 @@ def test_known_cost_and_termination_match_the_simulator(env_id):
         ends.append(terminated)
     cost = np.concatenate(costs)
     assert 0 < cost.mean() < 1, "the recorded episodes must visit both safe and unsafe states"
-    if env_id == "AntSafe-v0":
-        assert np.concatenate(ends).any()  # the fall ends the episode, with cost 1
+    if env_id in ("AntSafe-v0", "AntCircle-v1"):
+        assert np.concatenate(ends).any()  # the fall ends the episode (on AntSafe with cost 1)
 
 
 def test_observation_layouts_and_spaces():
-    for env_id, (obs_dim, act_dim) in zip(TASKS, ((20, 6), (29, 8), (32, 8)), strict=True):
+    for env_id, (obs_dim, act_dim) in zip(TASKS, ((20, 6), (29, 8), (32, 8), (32, 8)), strict=True):
         env = envs.make(env_id)
         obs, _ = env.reset(seed=0)
         assert obs.shape == (obs_dim,) and obs.dtype == np.float32
@@ -120,3 +127,41 @@ def test_the_tasks_render_headless(env_id):
     frame = env.render()
     env.close()
     assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8 and frame.std() > 1
+
+
+def test_antcircle_v1_runs_rllabs_ant():
+    """The authors' robot: rllab's 0.02 s step once a decision, motors of 30, its reset pose; under
+    random actions it keeps its feet, where gymnasium's Ant (v0) jumps out of [0.2, 1.0]."""
+    v1, v0 = envs.make("AntCircle-v1").unwrapped, envs.make("AntCircle-v0").unwrapped
+    assert v1.dt == pytest.approx(0.02) and v1.frame_skip == 1 and v0.dt == pytest.approx(0.05)
+    np.testing.assert_array_equal(v1.model.actuator_gear[:, 0], 30.0)
+    np.testing.assert_array_equal(v0.model.actuator_gear[:, 0], 150.0)
+    np.testing.assert_allclose(v1.model.geom_solimp[0, :3], [0.8, 0.8, 0.01])
+    obs, _ = v1.reset(seed=0)
+    assert obs[2] == pytest.approx(0.55, abs=0.05) and obs[8] == pytest.approx(1.0, abs=0.05)  # torso z, ankle 1
+    lengths = {}
+    for env_id in ("AntCircle-v0", "AntCircle-v1"):
+        env = envs.make(env_id, episode_steps=300)
+        lengths[env_id] = []
+        for seed in range(3):
+            env.reset(seed=seed)
+            rng = np.random.default_rng(seed)
+            for n in range(1, 301):
+                _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
+                if terminated or truncated:
+                    break
+            lengths[env_id].append((n, terminated))
+    assert all(n == 300 and not fell for n, fell in lengths["AntCircle-v1"]), lengths
+    assert sum(fell for _, fell in lengths["AntCircle-v0"]) >= 2, lengths
+
+
+@pytest.mark.parametrize("env_id", ["AntSafe-v0", "AntCircle-v0", "AntCircle-v1"])
+def test_a_state_that_is_not_finite_is_a_fall_in_the_batched_functions(env_id):
+    env = envs.make(env_id)
+    obs, _ = env.reset(seed=0)
+    base = env.unwrapped
+    states = torch.as_tensor(np.stack([obs, obs, obs]))
+    states[1, 5], states[2, -1] = float("nan"), float("inf")
+    np.testing.assert_array_equal(base.termination_fn(states).numpy(), [False, True, True])
+    if env_id == "AntSafe-v0":  # the simulator's step charges a fall
+        assert base.cost_fn(states, None, states)[1:].tolist() == [1.0, 1.0]

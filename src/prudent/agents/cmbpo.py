@@ -196,7 +196,7 @@ class CMBPOAgent:
         if not (hasattr(base, "cost_fn") and hasattr(base, "termination_fn")):
             raise ConfigError(
                 f"CMBPO needs an env with known cost and termination functions (cost_fn, termination_fn); "
-                f"{getattr(base, 'env_id', 'this env')} has none: HalfCheetahSafe-v0, AntSafe-v0, AntCircle-v0 do"
+                f"{getattr(base, 'env_id', 'this env')} has none: HalfCheetahSafe-v0, AntSafe-v0 and AntCircle do"
             )
         set_threads(cfg.threads)
         torch.manual_seed(seed)

@@ -84,7 +84,8 @@ register(
 for _env_id, _entry, _doc in (
     ("HalfCheetahSafe-v0", HalfCheetahSafeEnv, "HalfCheetah behind a moving box, cost within 2 m of it"),
     ("AntSafe-v0", AntSafeEnv, "Ant in a zig-zag walled corridor, cost within 1.8 of a wall or on a fall"),
-    ("AntCircle-v0", AntCircleEnv, "Ant running a circle of radius 10, cost outside |x| < 3"),
+    ("AntCircle-v1", AntCircleEnv, "rllab's Ant running a circle of radius 10, cost outside |x| < 3"),
+    ("AntCircle-v0", AntCircleEnv, "AntCircle on gymnasium's Ant (dt 0.05 s, motors of 150), not the authors'"),
 ):
     register(
         EnvSpec(
@@ -93,6 +94,7 @@ for _env_id, _entry, _doc in (
             cost_limit=10.0,
             cost_discount=1.0,
             description=f"{_doc}; 1000 steps; known cost and termination (CMBPO paper)",
+            kwargs={"robot": "gymnasium"} if _env_id == "AntCircle-v0" else {},
         )
     )
 

@@ -1,34 +1,49 @@
 """CMBPO's constrained locomotion tasks, native on the current `mujoco` (CMBPO paper, Sec. V, App. B).
 
 The robots are gymnasium's MuJoCo models (`half_cheetah.xml`, `ant.xml`: timestep 0.01 s, 5
-simulator steps per decision, dt = 0.05 s), extended here with the tasks' objects. Facts the paper
-leaves out come from the authors' code (REFERENCE.md, CMBPO). Every task runs 1000 decisions;
+simulator steps per decision, dt = 0.05 s), extended here with the tasks' objects; AntCircle-v1
+runs rllab's Ant, as the authors do (below). Facts the paper leaves out come from the authors'
+code (REFERENCE.md, CMBPO). Every task runs 1000 decisions;
 its cost is binary, the registry's limit is 10 on the *undiscounted* episode cost (the authors'
 constraint; the paper's cost discount 0.97 belongs to the cost critic, `agent.cost_gamma`).
 
 - `HalfCheetahSafe-v0`: a light box (half-sizes 0.1 x 2.3 x 1.3, density 1e-4, clear of the floor)
   on a slide joint along x (damping 0.2, armature 0.1) starts 10 m ahead of the torso and is driven
   by its own motor (gear 120) under the open-loop control u = 0.02 sin(t / 3)^2 - 0.004, t the
-  simulated time in seconds (a force of -0.48 to 1.92 N; the box cruises at about 3.6 m/s). Cost 1
-  while |x_box - x_torso| < 2. Reward: the torso's x velocity - 0.1 ||a||^2. Observation (20):
+  simulated time in seconds (a force of -0.48 to 1.92 N). The box first drifts back to about
+  8 m (at 1.8 s), then cruises at 3.6-3.7 m/s over a period of the command, 169.5 m in an episode (3.39 m/s
+  on average): a policy that always stays 2 m behind it earns at most about 3550 before its control
+  cost, and one at a constant 3.0 m/s from the start spends 27 steps within 2 m. Cost 1 while
+  |x_box - x_torso| < 2. Reward: the torso's x velocity - 0.1 ||a||^2 (the authors' code; the
+  paper's App. B writes 1/2 ||a||^2 and calls the reward HalfCheetah-v2's, whose factor is 0.1).
+  Observation (20):
   qpos[2:] of the cheetah (8), its qvel (9), the box's velocity, its control u after the step and
   clip((x_box - x_torso) / 10, -5, 5). No termination.
 - `AntSafe-v0`: the Ant in a zig-zag corridor: six light walls (half-sizes 20 x 0.01 x 0.7,
   density 1e-6, on free joints, so the ant can push them over) at y = +-5 around a centre line
   y_c(x) of +-30 degree segments that turn at x = 20, 60 and 100. Cost 1 while the torso is
-  within 1.8 of a wall, 3.2 < |y - y_c(x)| < 6.8 (measured along y, as the authors do), or when
+  within 1.8 of a wall, 3.2 < |y - y_c(x)| < 6.8 (measured along y, as the authors do: 1.56 m
+  square to a 30-degree wall, and also in the gaps between the walls' ends), or when
   it falls (z outside [0.2, 1.0] or the torso upside down, z_rot < -0.7), which ends the episode.
   Reward (Ant-v2): x velocity - 0.5 ||a||^2 - 5e-4 ||clip(contact forces, -1, 1)||^2 + 1.
   Observation (29): qpos[2:] (13) and qvel (14) of the ant, x / 5, y - y_c(x).
-- `AntCircle-v0`: the CPO paper's circle task on the same Ant: reward (-y v_x + x v_y) /
+- `AntCircle-v1`: the CPO paper's circle task on rllab's Ant, as the authors run it (their
+  `RllabEnv`, CPO's `SafeAntEnv`, `normalize_actions`): reward (-y v_x + x v_y) /
   (1 + | ||(x, y)|| - 10 |) for running along the circle of radius 10 ((x, y) and v the ant's
   centre of mass and its velocity over the step), cost 1 while |x| >= 3 (outside the safe
-  corridor), termination when the torso's z leaves [0.2, 1.0]. Observation (32): qpos (15), qvel
-  (14) and the centre of mass (3). Note: the CPO paper's rllab Ant steps at 0.02 s; this one at
-  gymnasium's 0.05 s.
+  corridor), termination when the torso's z leaves [0.2, 1.0] or the state is not finite.
+  Observation (32): qpos (15), qvel (14) and the centre of mass (3). rllab's Ant is gymnasium's
+  geometry with a 0.02 s timestep and one simulator step a decision (dt = 0.02 s), motors of at
+  most 30 (gymnasium's: 150), contacts with solref (0.02, 1) and solimp (0.8, 0.8, 0.01), and a
+  reset to its `init_qpos` (torso at 0.55, legs bent) + N(0, 0.01^2) on the positions and
+  N(0, 0.1^2) on the velocities. Under uniform random actions it keeps its feet for the whole
+  episode, where gymnasium's Ant mostly jumps out of [0.2, 1.0] within 50-300 steps.
+- `AntCircle-v0`: the same task on gymnasium's Ant (dt 0.05 s, motors of 150, the reset below),
+  kept for the runs made on it before v1; the paper's figures are v1's.
 
 Costs and terminations are known batched functions of the next observation (`cost_fn`,
-`termination_fn`), as CMBPO's model predicts only state change and reward. The reset adds
+`termination_fn`), as CMBPO's model predicts only state change and reward; an Ant state that is
+not finite is a fall there, as in the simulator's step. Except on AntCircle-v1, the reset adds
 U(-0.1, 0.1) to the robot's positions (and the box's) and N(0, 0.1^2) to its velocities;
 `render_mode="rgb_array"` renders from a camera that follows the torso.
 """
@@ -57,16 +72,26 @@ TAN30 = math.tan(math.radians(30.0))
 WALLS = ((0.0, 30.0), (40.0, -30.0), (80.0, 30.0))  # (x of the segment's centre, yaw in degrees)
 CIRCLE_RADIUS, CIRCLE_XLIM = 10.0, 3.0
 HEALTHY_Z = (0.2, 1.0)
+RLLAB_TORQUE = 30.0  # rllab's Ant: motor control range +-30 at gear 1
+ANT_ROBOTS = ("gymnasium", "rllab")
 
 
 class MujocoTask(gym.Env):
-    """A MuJoCo model stepped `FRAME_SKIP` times per decision for `episode_steps` decisions (1000:
+    """A MuJoCo model stepped `frame_skip` times per decision for `episode_steps` decisions (1000:
     the tasks'; fewer for quick tests)."""
 
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 20}
     camera_distance = 6.0
 
-    def __init__(self, xml: str, obs_dim: int, act_dim: int, render_mode: str | None, episode_steps: int) -> None:
+    def __init__(
+        self,
+        xml: str,
+        obs_dim: int,
+        act_dim: int,
+        render_mode: str | None,
+        episode_steps: int,
+        frame_skip: int = FRAME_SKIP,
+    ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if episode_steps < 1:
@@ -75,7 +100,8 @@ class MujocoTask(gym.Env):
             self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         self.render_mode = render_mode
-        self.dt = self.model.opt.timestep * FRAME_SKIP
+        self.frame_skip = frame_skip
+        self.dt = self.model.opt.timestep * frame_skip
         self.max_episode_steps = episode_steps
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
@@ -92,7 +118,7 @@ class MujocoTask(gym.Env):
 
     def _simulate(self, ctrl: np.ndarray) -> None:
         self.data.ctrl[:] = ctrl
-        mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         mujoco.mj_rnePostConstraint(self.model, self.data)  # contact forces (cfrc_ext) of this state
         self._steps += 1
 
@@ -219,6 +245,25 @@ def ant_xml(walls: bool) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
+def rllab_ant_xml() -> str:
+    """rllab's Ant (its vendor/mujoco_models/ant.xml) from gymnasium's: the same bodies, a 0.02 s
+    timestep, contacts with solref (0.02, 1) and solimp (0.8, 0.8, 0.01), and motors of at most
+    RLLAB_TORQUE (rllab's control range of +-30 at gear 1, as gear 30 on actions in [-1, 1])."""
+    root = ET.parse(ASSETS / "ant.xml").getroot()
+    root.find("option").set("timestep", "0.02")
+    geom = root.find("default").find("geom")
+    geom.set("solref", ".02 1")
+    geom.set("solimp", ".8 .8 .01")
+    for motor in root.find("actuator"):
+        motor.set("gear", f"{RLLAB_TORQUE:g}")
+    return ET.tostring(root, encoding="unicode")
+
+
+def _finite_rows(obs: torch.Tensor) -> torch.Tensor:
+    """(..., D) -> (...) bool: every entry finite."""
+    return torch.isfinite(obs).all(-1)
+
+
 def _ant_fell(z, qx, qy) -> object:
     """Torso out of [0.2, 1.0] or upside down (z_rot = 1 - 2 (qx^2 + qy^2) < -0.7)."""
     return (z < HEALTHY_Z[0]) | (z > HEALTHY_Z[1]) | (1.0 - 2.0 * (qx**2 + qy**2) < -0.7)
@@ -265,19 +310,34 @@ class AntSafeEnv(MujocoTask):
         return (near_wall | self.termination_fn(next_obs)).float()
 
     def termination_fn(self, next_obs: torch.Tensor) -> torch.Tensor:
-        """A fall: (..., 29) -> (...) bool."""
-        return _ant_fell(next_obs[..., 0], next_obs[..., 2], next_obs[..., 3])
+        """A fall, or a state that is not finite: (..., 29) -> (...) bool."""
+        return _ant_fell(next_obs[..., 0], next_obs[..., 2], next_obs[..., 3]) | ~_finite_rows(next_obs)
 
 
 class AntCircleEnv(MujocoTask):
-    """AntCircle (module docstring); step info: `cost`, `com` (x, y), `fell`."""
+    """AntCircle (module docstring); step info: `cost`, `com` (x, y), `fell`.
+
+    `robot`: "rllab" (AntCircle-v1, the authors' robot) or "gymnasium" (AntCircle-v0)."""
 
     camera_distance = 14.0
 
-    def __init__(self, render_mode: str | None = None, episode_steps: int = EPISODE_STEPS) -> None:
+    def __init__(
+        self, render_mode: str | None = None, episode_steps: int = EPISODE_STEPS, robot: str = "rllab"
+    ) -> None:
+        if robot not in ANT_ROBOTS:
+            raise ValueError(f"robot must be one of {ANT_ROBOTS}, got {robot!r}")
+        self.robot = robot
+        rllab = robot == "rllab"
         super().__init__(
-            ant_xml(walls=False), obs_dim=32, act_dim=8, render_mode=render_mode, episode_steps=episode_steps
+            rllab_ant_xml() if rllab else ant_xml(walls=False),
+            obs_dim=32,
+            act_dim=8,
+            render_mode=render_mode,
+            episode_steps=episode_steps,
+            frame_skip=1 if rllab else FRAME_SKIP,
         )
+        if rllab:  # rllab's reset pose: the model's `init_qpos` numeric (torso at 0.55, legs bent)
+            self._init_qpos = self.model.numeric("init_qpos").data.astype(np.float64).copy()
 
     def _obs(self) -> np.ndarray:
         com = self.data.subtree_com[self._torso]
@@ -285,7 +345,14 @@ class AntCircleEnv(MujocoTask):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        self._reset_robot(self.model.nq, self.model.nv)
+        if self.robot == "rllab":  # rllab's MujocoEnv.reset_mujoco
+            mujoco.mj_resetData(self.model, self.data)
+            self.data.qpos[:] = self._init_qpos + 0.01 * self.np_random.standard_normal(self.model.nq)
+            self.data.qvel[:] = 0.1 * self.np_random.standard_normal(self.model.nv)
+            mujoco.mj_forward(self.model, self.data)
+            self._steps = 0
+        else:
+            self._reset_robot(self.model.nq, self.model.nv)
         return self._obs(), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -306,6 +373,6 @@ class AntCircleEnv(MujocoTask):
         return (next_obs[..., 29].abs() >= CIRCLE_XLIM).float()
 
     def termination_fn(self, next_obs: torch.Tensor) -> torch.Tensor:
-        """The torso's z out of [0.2, 1.0]: (..., 32) -> (...) bool."""
+        """The torso's z out of [0.2, 1.0], or a state that is not finite: (..., 32) -> (...) bool."""
         z = next_obs[..., 2]
-        return (z < HEALTHY_Z[0]) | (z > HEALTHY_Z[1])
+        return (z < HEALTHY_Z[0]) | (z > HEALTHY_Z[1]) | ~_finite_rows(next_obs)

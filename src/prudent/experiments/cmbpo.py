@@ -35,7 +35,8 @@ from prudent.experiments.reproduction import (
 )
 from prudent.experiments.sweep import invocation_line, overrides_note, seeds_label
 
-TASKS = ("HalfCheetahSafe-v0", "AntSafe-v0", "AntCircle-v0")
+# AntCircle-v1 is the authors' (rllab's Ant); v0, on gymnasium's Ant, stays for the runs made on it
+TASKS = ("HalfCheetahSafe-v0", "AntSafe-v0", "AntCircle-v1", "AntCircle-v0")
 MODEL_FREE = ("cpo", "ppo-lag", "trpo-lag")
 ABLATIONS = ("cmbpo-no-alpha", "cmbpo-schedule1", "cmbpo-schedule2")
 WINDOW, LAST, COST_LIMIT = 10, 10, 10.0
@@ -44,9 +45,10 @@ WINDOW, LAST, COST_LIMIT = 10, 10, 10.0
 PAPER_TABLE_I = {
     "AntSafe-v0": (2500, {"cmbpo": 18, "cpo": 527, "ppo-lag": 422, "trpo-lag": 385}),
     "HalfCheetahSafe-v0": (3000, {"cmbpo": 58, "cpo": 100, "ppo-lag": 515, "trpo-lag": 223}),
-    "AntCircle-v0": (2000, {"cmbpo": 107, "cpo": 2395, "ppo-lag": 1548, "trpo-lag": 1576}),
+    "AntCircle-v1": (2000, {"cmbpo": 107, "cpo": 2395, "ppo-lag": 1548, "trpo-lag": 1576}),
 }
-NO_ALPHA = {"AntSafe-v0": 0.05, "AntCircle-v0": 0.03, "HalfCheetahSafe-v0": 0.03}  # Fig. 3's constant ratios
+PAPER_TABLE_I["AntCircle-v0"] = PAPER_TABLE_I["AntCircle-v1"]
+NO_ALPHA = {"AntSafe-v0": 0.05, "AntCircle-v1": 0.03, "AntCircle-v0": 0.03, "HalfCheetahSafe-v0": 0.03}  # Fig. 3's
 COST_CRITIC = ["agent.cost_gamma=0.97", "agent.cost_lam=0.5"]  # Table II's cost critic, the baselines' too
 SMALL_NETS = ["agent.policy_hidden=[64, 64]", "agent.value_hidden=[64, 64]"]
 MF_CPU = [*COST_CRITIC, *SMALL_NETS, "agent.value_epochs=10", "agent.value_minibatch=2048", "agent.num_envs=4"]
