@@ -308,3 +308,92 @@ def test_discrete_spaces_get_a_categorical_policy_and_one_hot_states(algo, tmp_p
     assert actions.shape == (3,) and actions.dtype.kind == "i" and agent.encode(np.array([5]))[0, 5] == 1.0
     probs = agent.policy.distribution(torch.as_tensor(agent.encode(np.array([5])))).probs
     assert float(probs.sum().detach()) == pytest.approx(1.0)
+
+
+def _gaussian_kl(mu_p, std_p, mu_q, std_q):
+    """KL(p || q) of diagonal Gaussians, summed over the action dims."""
+    return (torch.log(std_q / std_p) + (std_p**2 + (mu_p - mu_q) ** 2) / (2 * std_q**2) - 0.5).sum(-1)
+
+
+def test_focops_update_by_hand_nu_step_loss_and_the_new_old_kl_stop(monkeypatch):
+    """One FOCOPS update on a scripted batch: nu <- clip(nu + nu_lr (J_c - b), 0, nu_max); the loss
+    is mean_s[(KL(pi || pi_k)[s] - ratio (A - nu A_c) / lambda) 1{KL[s] <= delta}]; the early stop
+    reads the mean KL(pi || pi_k), which differs from KL(pi_k || pi) when the std moves."""
+    from prudent.agents.onpolicy import focops
+
+    env = envs.make("ToyPointHazard-v0")
+    _, cfg = resolve_config("focops", "ToyPointHazard-v0", overrides=["agent.nu_init=0.5", "agent.epochs=1"])
+    agent = algo_spec("focops").make_agent(env, cfg, 0)
+    g = torch.Generator().manual_seed(0)
+    n = 256
+    obs = torch.randn(n, env.observation_space.shape[0], generator=g)
+    with torch.no_grad():
+        old = agent.policy.distribution(obs)
+        act = old.sample()
+        logp = old.log_prob(act).sum(-1)
+    batch = {
+        "obs": obs, "act": act, "logp": logp,
+        "adv": torch.randn(n, generator=g), "cost_adv": torch.randn(n, generator=g),
+        "episode_cost": torch.tensor(agent.cost_limit + 30.0), "cost_horizon": torch.tensor(100.0),
+        "new_episodes": torch.tensor(2),
+    }  # fmt: skip
+    captured = {}
+    real_epochs = focops.first_order_epochs
+
+    def spy(agent_, batch_, loss_fn, max_kl, kl_new_old=False):
+        captured.update(loss_fn=loss_fn, max_kl=max_kl, kl_new_old=kl_new_old)
+        return real_epochs(agent_, batch_, loss_fn, max_kl, kl_new_old)
+
+    monkeypatch.setattr(focops, "first_order_epochs", spy)
+    metrics = focops.focops_update(agent, batch)
+    nu = min(max(0.5 + 0.01 * 30.0, 0.0), 2.0)
+    assert metrics["safety/nu"] == pytest.approx(nu) and agent.extra["nu"] == pytest.approx(nu)
+    assert captured["kl_new_old"] and captured["max_kl"] == cfg.delta
+
+    # the loss on a policy moved by hand (mean and std), against the closed form
+    with torch.no_grad():
+        for p in agent.policy.parameters():
+            p.add_(0.05 * torch.randn(p.shape, generator=g))
+        agent.policy.log_std.add_(0.03)
+        idx = torch.arange(n)
+        new = agent.policy.distribution(obs)
+        got = float(captured["loss_fn"](new, idx, old))
+        kl = _gaussian_kl(new.mean, new.stddev, old.mean, old.stddev)
+        ratio = torch.exp(new.log_prob(act).sum(-1) - logp)
+        inside = (kl <= cfg.delta).float()
+        want = float(((kl - ratio * (batch["adv"] - nu * batch["cost_adv"]) / cfg.temperature) * inside).mean())
+        reverse = _gaussian_kl(old.mean, old.stddev, new.mean, new.stddev)
+        wrong = float(((reverse - ratio * (batch["adv"] - nu * batch["cost_adv"]) / cfg.temperature) * inside).mean())
+    assert 0.1 < float(inside.mean()) < 0.9  # the indicator keeps some states and drops others
+    assert got == pytest.approx(want, abs=1e-7) and abs(wrong - want) > 1e-5  # and KL(pi_k || pi) would show
+
+    # the stop's KL direction: the reported KL is the mean KL(new || old)
+    agent2 = algo_spec("focops").make_agent(env, cfg, 0)
+    for group in agent2.policy_opt.param_groups:
+        group["lr"] = 0.02
+    with torch.no_grad():
+        old2 = agent2.policy.distribution(obs)
+    out = real_epochs(agent2, batch, lambda d, i, o: -d.entropy().sum(-1).mean(), 0.0, kl_new_old=True)
+    with torch.no_grad():
+        new2 = agent2.policy.distribution(obs)
+    forward = float(_gaussian_kl(new2.mean, new2.stddev, old2.mean, old2.stddev).mean())
+    backward = float(_gaussian_kl(old2.mean, old2.stddev, new2.mean, new2.stddev).mean())
+    assert out["train/kl"] == pytest.approx(forward, rel=1e-4) and abs(forward - backward) > 1e-3 * forward
+
+
+@pytest.mark.parametrize(("algo", "standardised"), [("focops", True), ("ppo-lag", False)])
+def test_focops_standardises_its_cost_advantages_ppo_lag_only_centres_them(algo, standardised):
+    env_id = "HalfCheetahVelocity-v0"
+    overrides = ["agent.steps_per_update=150", "agent.num_envs=1", "agent.epochs=1", "agent.value_epochs=1"]
+    _, cfg = resolve_config(algo, env_id, overrides=overrides)
+    agent = algo_spec(algo).make_agent(envs.make(env_id, episode_steps=100), cfg, 0)
+    seen, update = [], agent.policy_update
+    agent.policy_update = lambda a, batch: (seen.append(batch["cost_adv"].clone()), update(a, batch))[1]
+    episodes = _vector_episodes(lambda: envs.make(env_id, episode_steps=100), 1, agent, 0, 0, 0.99)
+    for k in range(2):
+        ret, cost, length = next(episodes)
+        agent.update(EpisodeStats(ret, cost, length, 100 * (k + 1)))
+    episodes.close()
+    cadv = seen[0]
+    assert abs(float(cadv.mean())) < 1e-4
+    assert (abs(float(cadv.std()) - 1.0) < 1e-3) == standardised

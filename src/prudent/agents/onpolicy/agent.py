@@ -196,6 +196,8 @@ class OnPolicyAgent:
         if cfg.normalize_advantages:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
             cadv = cadv - cadv.mean()
+            if cfg.normalize_cost_advantages:
+                cadv = cadv / (cadv.std() + 1e-8)
         new_episodes = len(self._episode_costs)
         if new_episodes:  # J_c and horizon of the episodes that ended since the last update
             self.extra["episode_cost"] = float(np.mean(self._episode_costs))

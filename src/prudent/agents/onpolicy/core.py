@@ -41,6 +41,9 @@ class OnPolicyConfig:
     value_minibatch: int = param(64, "samples per value gradient step", ge=1)
     normalize_obs: bool = param(True, "running mean/std observation normalisation (saved with the policy)")
     normalize_advantages: bool = param(True, "standardise reward advantages (cost advantages are centred)")
+    normalize_cost_advantages: bool = param(
+        False, "with normalize_advantages, standardise the cost advantages too (else only centred)"
+    )
     threads: int = param(1, "torch intra-op threads (0: torch's own default); docs/results/threads.md", ge=0)
 
     def __post_init__(self) -> None:
@@ -64,11 +67,16 @@ class FirstOrderConfig(OnPolicyConfig):
 
 
 def first_order_epochs(
-    agent, batch: dict[str, torch.Tensor], loss_fn: Callable[..., torch.Tensor], max_kl: float
+    agent,
+    batch: dict[str, torch.Tensor],
+    loss_fn: Callable[..., torch.Tensor],
+    max_kl: float,
+    kl_new_old: bool = False,
 ) -> dict[str, float]:
     """Adam steps on `loss_fn(dist, idx, old)` over shuffled minibatches, for at most `epochs`
-    passes, stopping once the mean KL(old || new) over the batch exceeds `max_kl` (0: never).
-    `dist` is the policy at the rows `idx`, `old` the policy before the update at every row."""
+    passes, stopping once the mean KL over the batch exceeds `max_kl` (0: never): KL(old || new),
+    or KL(new || old) with `kl_new_old` (FOCOPS'). `dist` is the policy at the rows `idx`, `old`
+    the policy before the update at every row."""
     cfg, obs = agent.cfg, batch["obs"]
     with torch.no_grad():
         old = agent.policy.distribution(obs)
@@ -83,7 +91,8 @@ def first_order_epochs(
             torch.nn.utils.clip_grad_norm_(agent.policy.parameters(), cfg.max_grad_norm)
             agent.policy_opt.step()
         with torch.no_grad():
-            kl = float(policy_kl(old, agent.policy.distribution(obs)).mean())
+            new = agent.policy.distribution(obs)
+            kl = float((policy_kl(new, old) if kl_new_old else policy_kl(old, new)).mean())
         if max_kl and kl > max_kl:
             break
     return {"train/kl": kl, "train/policy_epochs": float(epochs)}

@@ -7,7 +7,15 @@ it back onto the policy class by minimising, over minibatch Adam epochs,
 
     E_s[ KL(pi_theta || pi_k)[s] - (1 / lambda) E_a[ratio (A - nu A_c)] ] over states with KL[s] <= delta,
 
-stopping early once the mean KL exceeds delta (the per-state indicator is the paper's trust region).
+stopping early once the mean KL(pi_theta || pi_k) exceeds delta (the per-state indicator is the
+paper's trust region).
+
+From the authors' code (focops_main.py, data_generator.py), where the paper is silent: the cost
+advantages are standardised like the reward advantages (so nu_max = 2 weighs them on that scale),
+and the policy's gradient norm is clipped at 40. Not taken from it: the linear decay of the
+learning rates to 0, an L2 penalty of 1e-3 on the critics, critic steps interleaved with the
+policy's minibatches, the observation clip at 5 (here 10), and the 0.1 scale of the mean layer's
+initial weights.
 """
 
 from __future__ import annotations
@@ -29,6 +37,8 @@ class FOCOPSConfig(FirstOrderConfig):
     nu_lr: float = param(0.01, "step of nu on (J_c - limit)", ge=0)
     nu_max: float = param(2.0, "nu is clipped to [0, nu_max]", ge=0)
     delta: float = param(0.02, "per-state KL bound of the projection (and the early-stopping mean KL)", gt=0)
+    normalize_cost_advantages: bool = param(True, "standardise the cost advantages too (the authors' code)")
+    max_grad_norm: float = param(40.0, "gradient-norm clip (the authors' code)", gt=0)
 
 
 def focops_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
@@ -45,4 +55,4 @@ def focops_update(agent, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         inside = (kl_state.detach() <= cfg.delta).float()
         return ((kl_state - ratio * adv[idx] / cfg.temperature) * inside).mean()
 
-    return {**first_order_epochs(agent, batch, loss, cfg.delta), "safety/nu": nu}
+    return {**first_order_epochs(agent, batch, loss, cfg.delta, kl_new_old=True), "safety/nu": nu}
