@@ -257,6 +257,7 @@ def test_per_run_milestones_wait_for_a_window_within_the_cost_limit():
 
 
 def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(tmp_path):
+    from prudent.errors import ConfigError
     from prudent.experiments import cmbpo
 
     base = ["--seeds", "1", "--workers", "1", "--out", str(tmp_path), "--tasks", "HalfCheetahSafe-v0"]
@@ -264,7 +265,10 @@ def test_prudent_reproduce_cmbpo_runs_cmbpo_and_a_baseline_and_writes_table_one(
     cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo", "--episodes", "10", *sets])
     small = ["--set", "env_kwargs={episode_steps: 200}", "--set", "agent.steps_per_update=800"]
     cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cpo", "--mf-episodes", "8", *small])
-    summary = cmbpo.REPRODUCTION.reproduce([*base, "--methods", "cmbpo,cpo", "--episodes", "10", "--mf-episodes", "8"])
+    both = [*base, "--methods", "cmbpo,cpo", "--episodes", "10", "--mf-episodes", "8"]
+    with pytest.raises(ConfigError, match="other settings"):  # not reused under the command's own settings
+        cmbpo.REPRODUCTION.reproduce(both)
+    summary = cmbpo.REPRODUCTION.reproduce([*both, "--summary-only"])
     results = summary["results"]["HalfCheetahSafe-v0"]  # the runs above, kept and summarised together
     assert results["cmbpo"]["env_steps"] == 2000 and results["cpo"]["env_steps"] == 1600
     assert results["cmbpo"]["epoch_seconds"]["update"] > 0 and results["cpo"]["epoch_seconds"] is None

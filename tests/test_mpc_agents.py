@@ -235,7 +235,8 @@ def test_respawn_transitions_stay_out_of_the_model_data_and_pretraining_is_not_c
     assert agent.episodes == 0 and bool(agent.dynamics.fitted)  # fitted, and the first counted episode plans
 
 
-def test_mpc_toy_experiment_end_to_end(tmp_path):
+def test_mpc_toy_experiment_end_to_end(tmp_path, capsys):
+    from prudent.errors import ConfigError
     from prudent.experiments import mpc_toy
 
     tiny = ["agent.planner.samples=20", "agent.planner.horizon=3", "agent.dynamics.max_epochs=2"]
@@ -248,6 +249,15 @@ def test_mpc_toy_experiment_end_to_end(tmp_path):
     assert "1 seed (3) x 4 episodes" in table
     assert "| rce |" in table and (tmp_path / "curves.png").is_file()
     assert f"Overrides beyond configs/, every run: `{' '.join(tiny)}`." in table  # says how it ran
+    # the same folder under other settings: neither reused (finished) nor resumed (more episodes)
+    other = [a for t in [*tiny[:1], "agent.planner.horizon=4", *tiny[2:]] for a in ("--set", t)]
+    for episodes in ("4", "5"):
+        with pytest.raises(ConfigError, match=r"-s3 holds a run made with other settings.*horizon: 3 there, 4 here"):
+            mpc_toy.REPRODUCTION.reproduce([*argv[:5], episodes, *argv[6:], *other])
+    assert (tmp_path / "runs" / "rce-s3" / "config.yaml").read_text().count("horizon: 3") == 1
+    capsys.readouterr()
+    mpc_toy.REPRODUCTION.reproduce([*argv, *other, "--summary-only"])  # the table of the runs, with a warning
+    assert "rce-s3 was made with other settings than this command's" in capsys.readouterr().err
 
 
 def test_recheck_choice_keeps_a_feasible_plan_else_the_best_feasible_else_the_safest():

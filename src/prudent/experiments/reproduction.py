@@ -410,6 +410,7 @@ def _run_or_summarise(
     the runs measured from their records."""
     # a finished record stands in for a run not done here: it is measured, and never copied over
     recorded = _finished_records(jobs, records, runs) if records is not None and not args.from_records else {}
+    _check_held_settings([job for job in jobs if job[4] not in recorded], warn_only=args.summary_only)
     if args.summary_only:  # the table of the runs as they stand (some may still be running elsewhere)
         missing = [job[4] for job in jobs if job[4] not in recorded and not holds_episodes(job[4])]
         if len(missing) == len(jobs) or (missing and not args.partial):
@@ -420,6 +421,24 @@ def _run_or_summarise(
     to_run = [job for job in jobs if job[4] not in recorded]
     wall = run_jobs(to_run, args.workers, f"{rep.id} runs", args.progress, backend_from_args(args), on_done)
     return wall, [], recorded
+
+
+def _check_held_settings(jobs: Sequence[tuple], warn_only: bool) -> None:
+    """A run folder that holds a run made with other settings than its job's (its config.yaml; the
+    episodes aside) is neither resumed nor reused under this command's settings: a ConfigError
+    naming the run and the settings, or with `warn_only` (--summary-only) a warning on stderr."""
+    for job in jobs:
+        if not (Path(job[4]) / "config.yaml").is_file():  # nothing held, or no settings to compare
+            continue
+        if differences := settings_differences(job, job[4]):
+            shown = "; ".join(differences[:3]) + ("; ..." if len(differences) > 3 else "")
+            if warn_only:
+                print(f"warning: {job[4]} was made with other settings than this command's ({shown})", file=sys.stderr)
+                continue
+            raise ConfigError(
+                f"{job[4]} holds a run made with other settings than this command's ({shown}); it is "
+                "neither resumed nor reused under them: give another --out, or move that run away to run it again"
+            )
 
 
 def _finished_records(jobs: Sequence[tuple], records: Path, runs: Path) -> dict[Path, Path]:

@@ -97,14 +97,16 @@ def job_done(job: Job, where: Path | None = None) -> bool:
 
 def settings_differences(job: Job, where: Path) -> list[str]:
     """The settings (dotted keys, with both values) in which the run at `where` (its config.yaml)
-    differs from what `job` would run, its episodes aside: [] where it is the job's run."""
+    differs from what `job` would run, its budget (episodes, max_env_steps) aside: [] where it is
+    the job's run."""
     from prudent.train.loop import load_run_config, resolve_config
 
     env_id, algo, seed, episodes, _, overrides = job
     cfg, agent = resolve_config(algo, env_id, overrides=[f"seed={seed}", f"episodes={episodes}", *overrides])
     held_cfg, held_agent = load_run_config(where)
-    wanted = {**to_dict(cfg), "agent": to_dict(agent), "episodes": None}
-    held = {**to_dict(held_cfg), "agent": to_dict(held_agent), "episodes": None}
+    budget = {"episodes": None, "max_env_steps": None}
+    wanted = {**to_dict(cfg), "agent": to_dict(agent), **budget}
+    held = {**to_dict(held_cfg), "agent": to_dict(held_agent), **budget}
     return _differences(held, wanted)
 
 
