@@ -12,6 +12,7 @@ from prudent.cli import main
 
 TRAIN = ["train", "--no-progress"]
 TOY_CAP = [*TRAIN, "cap", "ToyPointHazard-v0"]
+SEEDS_HELP = "give a count (3: seeds 0-2) or a comma list of non-negative integers (1,2; seed 1 alone: 1,)"
 BAD = {
     "negative seed": ([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--seed", "-1"], "seed must be >= 0"),
     "negative cost limit": (
@@ -41,6 +42,20 @@ BAD = {
     "config that is a directory": ([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--config", "."], ". is a directory"),
     "resume of nothing": ([*TRAIN, "--resume", "no/such/run"], "no/such/run is not a run directory: it does not exist"),
     "unknown subcommand option": (["train", "--episdoes", "3"], "unrecognized arguments"),
+    "env id without its version": ([*TRAIN, "rce", "PointGoal1"], "did you mean 'PointGoal1-v0' or 'PointGoal1-v1'?"),
+    "config of an env id without its version": (
+        ["config", "rce", "CarGoal1"],
+        "did you mean 'CarGoal1-v0' or 'CarGoal1-v1'?",
+    ),
+    "agent key at the top level": (
+        [*TRAIN, "rce", "ToyPointHazard-v0", "--set", "horizon=3"],
+        "unknown key 'horizon' (did you mean 'agent.planner.horizon'?); valid choices: agent, algo,",
+    ),
+    "seeds that are not integers": (["reproduce", "mpc-toy", "--seeds", "a,b"], f"'a' is not a seed; {SEEDS_HELP}"),
+    "empty seeds": (["reproduce", "mpc-toy", "--seeds", ""], f"'' is not a seed; {SEEDS_HELP}"),
+    "fractional seed": (["reproduce", "mpc-toy", "--seeds", "1.5"], f"'1.5' is not a seed; {SEEDS_HELP}"),
+    "NaN planner alpha": ([*TOY_CAP, "--set", "agent.planner.alpha=nan"], "alpha must be a finite number, got nan"),
+    "infinite planner alpha": ([*TOY_CAP, "--set", "agent.planner.alpha=inf"], "alpha must be a finite number"),
 }
 
 
@@ -61,6 +76,19 @@ def _run(argv: list[str]) -> int:
         return main(argv)
     except SystemExit as exit_:  # argparse's errors
         return int(exit_.code)
+
+
+def test_a_config_file_of_another_algo_or_env_is_refused(tmp_path, capsys):
+    held = tmp_path / "config.yaml"  # as a run's own config.yaml names them
+    held.write_text("algo: cap\nenv: ToyPointHazard-v0\nepisodes: 2\n")
+    out = ["--config", str(held), "--out", str(tmp_path / "run")]
+    assert _run([*TRAIN, "rce", "ToyPointHazard-v0", *out]) == 2
+    assert f"{held} says algo: cap, but the command trains algo rce" in capsys.readouterr().err
+    assert _run([*TRAIN, "cap", "Gridworld8x8-v0", *out]) == 2
+    assert f"{held} says env: ToyPointHazard-v0, but the command trains env Gridworld8x8-v0" in capsys.readouterr().err
+    assert _run([*TRAIN, *out]) == 2  # the file's algo and env are not taken for the missing ALGO ENV
+    assert "train needs ALGO and ENV" in (err := capsys.readouterr().err) and "do not stand in for them" in err
+    assert not (tmp_path / "run").exists()
 
 
 def test_an_unwritable_out_is_refused_before_anything_runs(tmp_path, capsys):

@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import re
 import subprocess
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from prudent.planning.precision import cpu_info
 from prudent.train import loop
 from prudent.train.loop import add_machine, resolve_config, train
 from prudent.train.rundir import read_progress, write_json
-from small import SMALL_MPC
+from small import SHORT_TOY, SMALL_MPC
 
 OVERRIDES = ["agent.samples=100", "agent.initial_samples=100", "tensorboard=false"]
 
@@ -389,6 +390,121 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
         assert "itrations" in capsys.readouterr().err
     else:  # no model to predict with
         assert main(quality) == 2 and "model-based agents" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def random_phase_run(tmp_path_factory):
+    """A cap run of 2 episodes out of its 3 random ones: its agent still acts uniformly at random."""
+    run = tmp_path_factory.mktemp("random-phase") / "run"
+    overrides = ["tensorboard=false", *SMALL_MPC, SHORT_TOY, "agent.random_episodes=3", "episodes=2"]
+    cfg, agent = resolve_config("cap", "ToyPointHazard-v0", overrides=overrides)
+    train(run, cfg, agent, progress=False)
+    return run
+
+
+def test_eval_of_an_agent_in_its_random_episodes_says_it_scores_a_random_policy(random_phase_run, tmp_path, capsys):
+    from prudent.render import evaluate
+
+    out = tmp_path / "eval.json"
+    assert main(["eval", str(random_phase_run), "--episodes", "1", "--no-progress", "--json", str(out)]) == 0
+    said = "the agent has 2 of its 3 random episodes and acts uniformly at random"
+    assert said in capsys.readouterr().err
+    assert json.loads(out.read_text())["random_policy"] == said
+    planned = evaluate(random_phase_run, episodes=1, record=False, overrides=["agent.random_episodes=2"])
+    assert planned["random_policy"] is None and "random" not in capsys.readouterr().err  # its random phase done
+
+
+def test_eval_set_takes_only_the_keys_eval_applies(random_phase_run, capsys):
+    from prudent.render import evaluate
+
+    for bad in ("episodes=5", "seed=3", "algo=ppo"):
+        assert main(["eval", str(random_phase_run), "--set", bad, "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert (
+            f"--set {bad.split('=')[0]}: eval --set changes agent.* and env_kwargs only; use --episodes / --seed" in err
+        )
+    short = evaluate(random_phase_run, episodes=1, record=False, overrides=["env_kwargs.max_episode_steps=5"])
+    assert short["episodes"][0]["length"] == 5  # env_kwargs: applied
+
+
+def test_eval_and_render_of_a_run_whose_config_was_cut_short_name_the_mismatch(random_phase_run, tmp_path, capsys):
+    import shutil
+
+    cut = tmp_path / "cut"
+    shutil.copytree(random_phase_run, cut)
+    text = (cut / "config.yaml").read_text()
+    (cut / "config.yaml").write_text(text[: text.index("    hidden:")])  # the model's shape falls back to its default
+    for argv in (["eval", str(cut), "--no-progress"], ["render", str(cut), "--out", str(tmp_path / "r.gif")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: run {cut}: its checkpoint latest.pt does not match its config.yaml (was it "
+                              "edited or cut short?): ")  # fmt: skip
+        assert re.search(r"(missing key|unexpected key|size mismatch for) '?net\.layers\.", err), err
+
+
+def _fake_run(run: Path, config: str, rows: int, summary: dict | None = None) -> Path:
+    """A run folder of `rows` 20-step episodes, without checkpoints: what `prudent status` reads."""
+    run.mkdir(parents=True)
+    (run / "config.yaml").write_text(config)
+    lines = [f"{20 * k},{k},0.5,0,0,{float(k)}" for k in range(1, rows + 1)]
+    (run / "progress.csv").write_text("\n".join(["env_steps,episode,return,cost,cum_violations,wall_s", *lines, ""]))
+    if summary is not None:
+        write_json(run / "summary.json", summary)
+    return run
+
+
+def test_a_malformed_progress_log_names_its_file_line_column_and_text(tmp_path, capsys):
+    run = _fake_run(tmp_path / "runs" / "bad", "algo: rce\nenv: ToyPointHazard-v0\nepisodes: 3\n", 2)
+    (run / "progress.csv").write_text((run / "progress.csv").read_text().replace("40,2,0.5", "40,2,abc"))
+    said = f"{run / 'progress.csv'}, line 3, column 'return': 'abc' is not a number"
+    with pytest.raises(ConfigError, match=re.escape(said)):
+        read_progress(run / "progress.csv")
+    assert main(["plot", str(run), "--out", str(tmp_path / "c.png")]) == 2
+    assert said in capsys.readouterr().err
+    assert main(["status", str(tmp_path / "runs"), "--json", str(tmp_path / "status.json")]) == 0
+    (state,) = json.loads((tmp_path / "status.json").read_text())["runs"]
+    assert state["state"] == "unreadable" and said in state["error"]
+
+
+def test_status_json_at_a_folder_is_refused_before_anything_is_written(tmp_path, capsys):
+    run = _fake_run(tmp_path / "run", "algo: rce\nenv: ToyPointHazard-v0\nepisodes: 3\n", 2)
+    (tmp_path / "out").mkdir()
+    assert main(["status", str(run), "--json", str(tmp_path / "out")]) == 2
+    assert f"--json {tmp_path / 'out'}: is a folder; give a file name" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "run"]  # no out.tmp left behind
+
+
+def test_status_of_a_finished_run_copied_without_its_file_times_is_finished(tmp_path):
+    import os
+    import time
+
+    from prudent.train.status import run_state
+
+    finished = {"status": "finished", "episodes": 2}
+    runs = {
+        "episodes": _fake_run(tmp_path / "a", "algo: rce\nenv: ToyPointHazard-v0\nepisodes: 2\n", 2, finished),
+        "steps": _fake_run(tmp_path / "b", "algo: rce\nepisodes: 100\nmax_env_steps: 40\n", 2, finished),
+        "short": _fake_run(tmp_path / "c", "algo: rce\nenv: ToyPointHazard-v0\nepisodes: 3\n", 2, finished),
+    }
+    for run in runs.values():  # `cp -r` without -p: the summary older than the progress log
+        earlier = time.time() - 100
+        os.utime(run / "summary.json", (earlier, earlier))
+    states = {name: run_state(run)["state"] for name, run in runs.items()}
+    assert states == {"episodes": "finished", "steps": "finished", "short": "running?"}  # short: it ran again since
+
+
+def test_a_resume_says_which_logged_episodes_it_drops_and_runs_again(tmp_path, capsys):
+    run = tmp_path / "run"
+    argv = ["train", "tabular-cap", "Gridworld8x8-v0", "--out", str(run), "--episodes", "3", "--no-progress"]
+    assert main([*argv, *(f"--set={o}" for o in [*OVERRIDES, "checkpoint_every=2"])]) == 0
+    (run / "checkpoints" / "latest.pt").unlink()  # killed after episode 3's row, before its checkpoint
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run), "--no-progress"]) == 0
+    said = f"resuming {run} from checkpoint at episode 2; the 1 episode(s) logged after it are dropped and run again"
+    assert said in capsys.readouterr().err
+    assert len(read_progress(run / "progress.csv")["episode"]) == 3
+    assert main(["train", "--resume", str(run), "--episodes", "4", "--no-progress"]) == 0
+    assert "dropped" not in capsys.readouterr().err  # nothing logged after its checkpoint
 
 
 def test_status_time_left_is_the_budget_left_at_the_recent_pace():

@@ -92,7 +92,8 @@ def _cmd_train(args: argparse.Namespace) -> None:
         summary = train(run_dir, cfg, agent_cfg, resume=True, progress=not args.no_progress)
     else:
         if not (args.algo and args.env):
-            raise ConfigError("train needs ALGO and ENV (see `prudent list`), or --resume DIR")
+            given = "; the algo and env a --config file holds do not stand in for them" if args.config else ""
+            raise ConfigError(f"train needs ALGO and ENV (see `prudent list`), or --resume DIR{given}")
         overrides = list(args.set)
         if args.seed is not None:
             overrides.append(f"seed={args.seed}")
@@ -205,8 +206,11 @@ def _duration(seconds: float) -> str:
 
 
 def _cmd_status(args: argparse.Namespace) -> None:
+    from prudent.train.rundir import check_output_path
     from prudent.train.status import find_runs, run_state_or_error
 
+    if args.json:  # a folder or an unwritable place is refused before the runs are read
+        check_output_path(Path(args.json), "--json")
     roots = [Path(p) for p in args.dirs]
     try:
         runs = find_runs(roots)
@@ -342,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="evaluate with a config key changed, e.g. agent.planner.iterations=3 (not network shapes)",
+        help="evaluate with an agent.* or env_kwargs key changed, e.g. agent.planner.iterations=3 (not network shapes)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_eval)

@@ -121,10 +121,20 @@ def _type_name(tp: Any) -> str:
 _SCALARS: dict[type, str] = {bool: "a bool (true/false)", int: "an int", float: "a float", str: "a string"}
 
 
+def _non_finite(text: str) -> bool:
+    """Whether `text` spells a NaN or an infinity (`nan`, `-inf`, `Infinity`), which YAML reads as text."""
+    try:
+        return not math.isfinite(float(text))
+    except ValueError:
+        return False
+
+
 def _coerce_scalar(value: Any, tp: type, where: str) -> Any:
     ok = isinstance(value, tp) and not (tp in (int, float) and isinstance(value, bool))
     if tp is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)  # lossless: 1 -> 1.0
+    if tp is float and isinstance(value, str) and _non_finite(value):
+        return float(value)  # `nan`, `inf`: `validate` names the field and says it must be finite
     if not ok:
         raise ConfigError(f"{where}: expected {_SCALARS[tp]}, got {value!r}")
     return value

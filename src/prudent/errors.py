@@ -35,9 +35,12 @@ class NonFiniteError(PrudentError, ArithmeticError):
     exit_code = 1
 
 
-def choices_message(kind: str, name: str, valid: Iterable[str]) -> str:
-    """`unknown env 'Foo' (did you mean 'Bar'?); valid choices: a, b, c`."""
+def choices_message(kind: str, name: str, valid: Iterable[str], suggest: Iterable[str] = ()) -> str:
+    """`unknown env 'Foo' (did you mean 'Bar'?); valid choices: a, b, c`. The hint is `suggest`
+    where given, else the valid ids of which `name` is the id without its version (`Foo` of
+    `Foo-v0`, `Foo-v1`), else the closest valid choice."""
     valid = sorted(valid)
-    close = difflib.get_close_matches(name, valid, n=1)
-    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    versions = [v for v in valid if v.rpartition("-v")[0] == name]
+    close = list(suggest) or versions or difflib.get_close_matches(name, valid, n=1)
+    hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
     return f"unknown {kind} '{name}'{hint}; valid choices: {', '.join(valid)}"

@@ -16,14 +16,16 @@ Rendering happens only here, never during training; on a Linux machine without a
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from prudent.errors import ConfigError
+from prudent.errors import CheckpointError, ConfigError
 
 EVAL_SEED = 12345
+EVAL_KEYS = ("agent", "env_kwargs")  # the config keys that eval --set changes: the agent's and the env's
 
 
 def _act(agent: Any, obs: Any, deterministic: bool) -> Any:
@@ -31,6 +33,40 @@ def _act(agent: Any, obs: Any, deterministic: bool) -> Any:
     if getattr(agent, "vectorized", False):
         return agent.act(np.asarray(obs)[None], deterministic=deterministic)[0]
     return agent.act(obs, deterministic=deterministic)
+
+
+def check_eval_overrides(overrides: list[str] | tuple) -> None:
+    """Refuse an eval override of a key that eval does not apply (anything but agent.* and env_kwargs)."""
+    from prudent.config import parse_overrides
+
+    for key in parse_overrides(overrides):
+        if key not in EVAL_KEYS:
+            raise ConfigError(
+                f"--set {key}: eval --set changes agent.* and env_kwargs only; use --episodes / --seed "
+                "for the evaluation's episodes and the seed of their resets"
+            )
+
+
+def _first_mismatch(err: Exception) -> str:
+    """The first line of a failed load_state_dict that names a key (not torch's `Error(s) in loading` header)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    named = [line for line in lines if not line.startswith("Error(s) in loading state_dict")]
+    first = (named or lines or [type(err).__name__])[0]
+    listed = re.match(r"(Missing|Unexpected) key\(s\) in state_dict: (.*)", first)  # "a", "b", ...
+    if listed and (keys := re.findall(r'"([^"]+)"', listed[2])):
+        more = f" (and {len(keys) - 1} more)" if len(keys) > 1 else ""
+        return f"{listed[1].lower()} key '{keys[0]}'{more}"
+    return first[:300]
+
+
+def random_phase(agent: Any) -> str | None:
+    """Why the agent acts uniformly at random (in its random episodes, or with no trained model), else None."""
+    if not getattr(agent, "acting_randomly", False):
+        return None
+    done, planned = agent.episodes, agent.cfg.random_episodes
+    if done < planned:
+        return f"the agent has {done} of its {planned} random episodes and acts uniformly at random"
+    return "the agent's model is not trained yet: it acts uniformly at random"
 
 
 def load_agent(
@@ -45,6 +81,7 @@ def load_agent(
     from prudent.train.loop import load_run_config
     from prudent.train.rundir import CHECKPOINTS, load_checkpoint
 
+    check_eval_overrides(overrides)
     cfg, agent_cfg = load_run_config(Path(run_dir), overrides)
     checkpoint, path = load_checkpoint(Path(run_dir) / CHECKPOINTS)
     kwargs = {**cfg.env_kwargs, **({"render_mode": render_mode} if render_mode else {})}
@@ -54,7 +91,10 @@ def load_agent(
         agent.load_state_dict(checkpoint["agent"])
     except (RuntimeError, KeyError, ValueError) as err:
         if not overrides:
-            raise
+            raise CheckpointError(
+                f"run {run_dir}: its checkpoint {path.name} does not match its config.yaml (was it edited or cut "
+                f"short?): {_first_mismatch(err)}"
+            ) from None
         raise ConfigError(
             f"{path} does not load into the agent as overridden ({', '.join(overrides)}): override only "
             f"settings that leave the saved networks' shapes alone, e.g. agent.planner.* ({err})"
@@ -80,10 +120,12 @@ def evaluate(
     mean return, cost (J_c) and violations."""
     from prudent.seeding import derive_seed
     from prudent.train.progress import progress_bar
-    from prudent.train.rundir import check_output_path, write_json
+    from prudent.train.rundir import check_output_path, warn, write_json
 
     run_dir = Path(run_dir)
     cfg, env, agent, checkpoint, path = load_agent(run_dir, "rgb_array" if render else None, overrides)
+    if (random := random_phase(agent)) is not None:
+        warn(f"{run_dir}: {random}; this evaluation scores a random policy")
     if model_quality is not None and not hasattr(agent, "predict_step"):
         raise ConfigError(
             f"{cfg.algo} has no model to predict its next step; --model-quality works for the "
@@ -125,6 +167,7 @@ def evaluate(
         "seed": seed,
         "deterministic": deterministic,
         "overrides": list(overrides),
+        "random_policy": random,  # why the agent acted uniformly at random, else None
         "cost_limit": limit,
         "episodes": rows,
         "mean": {k: float(np.mean([r[k] for r in rows])) for k in ("return", "cost", "length")},

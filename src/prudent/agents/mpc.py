@@ -237,9 +237,14 @@ class MPCAgent:
         return min(p.min_feasible or p.elites, p.elites)
 
     # ----- acting -----------------------------------------------------------------------------
+    @property
+    def acting_randomly(self) -> bool:
+        """Whether `act` draws uniformly at random: in the first `random_episodes`, or with no fitted model."""
+        return self.episodes < self.cfg.random_episodes or not bool(self.dynamics.fitted)
+
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         self._last_obs = obs
-        if self.episodes < self.cfg.random_episodes or not bool(self.dynamics.fitted):
+        if self.acting_randomly:
             return self.rng.uniform(self.low_np, self.high_np).astype(np.float32)
         start = time.perf_counter()
         result = self.plan(torch.as_tensor(obs, dtype=torch.float32, device=self.device))

@@ -185,8 +185,13 @@ class VisualCAPAgent:
         self.belief = self.model.transition(self.belief, self.state, self.prev_action)
         self.state, _ = self.model.posterior(self.belief, self.model.embed(image))
 
+    @property
+    def acting_randomly(self) -> bool:
+        """Whether `act` draws uniformly at random: in the first `random_episodes`, or with no trained model."""
+        return self.episodes < self.cfg.random_episodes or not self.trained
+
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
-        if self.episodes < self.cfg.random_episodes or not self.trained:
+        if self.acting_randomly:
             action = self.rng.uniform(self.low_np, self.high_np).astype(np.float32)
         else:
             start = time.perf_counter()

@@ -43,12 +43,25 @@ def seed_list(seeds: int | Sequence[int]) -> list[int]:
     return seeds
 
 
+SEEDS_HELP = "give a count (3: seeds 0-2) or a comma list of non-negative integers (1,2; seed 1 alone: 1,)"
+
+
+def _seed(text: str) -> int:
+    """One seed of `--seeds`, or an argparse error naming the text that is not one."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text.strip()!r} is not a seed; {SEEDS_HELP}") from None
+
+
 def parse_seeds(text: str) -> list[int]:
     """`--seeds`: a count ("3": seeds 0, 1, 2) or a comma-separated list of seeds ("1,2")."""
     try:
-        return seed_list(int(text)) if "," not in text else seed_list([int(s) for s in text.split(",") if s.strip()])
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"--seeds takes a count (3) or a list of seeds (1,2): {err}") from None
+        if "," not in text:
+            return seed_list(_seed(text))
+        return seed_list([_seed(s) for s in text.split(",") if s.strip()])
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(f"{err}; {SEEDS_HELP}") from None
 
 
 def seeds_label(seeds: Sequence[int]) -> str:

@@ -17,7 +17,7 @@ import time
 import traceback
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +28,18 @@ import prudent
 from prudent import envs
 from prudent.agents import algo_spec
 from prudent.agents.base import EpisodeStats
-from prudent.config import ConfigError, from_dict, load_yaml, merge, param, parse_overrides, to_dict, validate
-from prudent.errors import CheckpointError, NonFiniteError
+from prudent.config import (
+    ConfigError,
+    describe,
+    from_dict,
+    load_yaml,
+    merge,
+    param,
+    parse_overrides,
+    to_dict,
+    validate,
+)
+from prudent.errors import CheckpointError, NonFiniteError, choices_message
 from prudent.planning.precision import VECTOR_FLAGS, cpu_info
 from prudent.seeding import derive_seed, set_global_seed
 from prudent.train.logger import RunLogger
@@ -75,6 +85,26 @@ class TrainConfig:
         validate(self)
 
 
+def _check_file_run(path: str | Path, held: dict, algo: str, env_id: str) -> None:
+    """Refuse a --config file that names another algorithm or env than the command trains."""
+    for key, given in (("algo", algo), ("env", env_id)):
+        if key in held and held[key] != given:
+            raise ConfigError(
+                f"{path} says {key}: {held[key]}, but the command trains {key} {given}; give the file's "
+                f"{key} on the command line or drop {key} from the file"
+            )
+
+
+def _check_run_keys(data: dict, agent_cls: type) -> None:
+    """Refuse an unknown run-level key, naming the valid ones (agent among them) and the agent's
+    keys of that name (`horizon`: agent.planner.horizon)."""
+    names = [*(f.name for f in fields(TrainConfig)), "agent"]
+    for key in data:
+        if key not in names:
+            under = [row[0] for row in describe(agent_cls, prefix="agent.") if row[0].rsplit(".", 1)[-1] == str(key)]
+            raise ConfigError("config: " + choices_message("key", str(key), names, suggest=under))
+
+
 def resolve_config(
     algo: str, env_id: str, config_file: str | Path | None = None, overrides: list[str] | tuple = ()
 ) -> tuple[TrainConfig, Any]:
@@ -98,9 +128,12 @@ def resolve_config(
             if key and sections.get(key):
                 data = merge(data, sections[key])
     if config_file is not None:
-        data = merge(data, load_yaml(config_file))
+        held = load_yaml(config_file)
+        _check_file_run(config_file, held, algo, env_id)
+        data = merge(data, held)
     data = merge(data, parse_overrides(overrides))
     data.update(algo=algo, env=env_id)
+    _check_run_keys(data, spec.config_cls)
     agent_data = data.pop("agent") or {}
     if not isinstance(agent_data, dict):
         raise ConfigError(f"agent: expected a mapping of {spec.config_cls.__name__} fields, got {agent_data!r}")
@@ -306,7 +339,11 @@ def _open_run(
         warn(f"{run_dir} stopped before its first checkpoint: starting it again, its earlier files moved to {aside}")
     write_yaml(run_dir / "config.yaml", {**to_dict(cfg), "agent": to_dict(agent_cfg)})
     if resumed_from is not None:
-        ProgressCSV(run_dir / "progress.csv").keep_rows(state.episode)
+        if (dropped := ProgressCSV(run_dir / "progress.csv").keep_rows(state.episode)) > 0:
+            warn(
+                f"resuming {run_dir} from checkpoint at episode {state.episode}; the {dropped} episode(s) logged "
+                "after it are dropped and run again"
+            )
         truncate_events(run_dir / "tb", state.env_steps)
         logged = read_progress(run_dir / "progress.csv") if state.episode else {}
         history = list(zip(logged.get("return", []), logged.get("cost", []), strict=True))  # last 10 span resumes

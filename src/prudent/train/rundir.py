@@ -283,24 +283,26 @@ class ProgressCSV:
             with path.open() as f:
                 self.columns = next(csv.reader(f))
 
-    def keep_rows(self, n: int) -> None:
-        """Truncate to the header and the first n rows (a row cut short by a crash is dropped)."""
+    def keep_rows(self, n: int) -> int:
+        """Truncate to the header and the first n rows (a row cut short by a crash is dropped);
+        returns the number of complete rows dropped."""
         if not self.path.is_file():
             if n:
                 raise CheckpointError(f"{self.path} is missing, but the checkpoint holds {n} episodes")
-            return
+            return 0
         with self.path.open() as f:
             complete = [line for line in f if line.endswith(LINE_END)]
         if not complete and not n:  # killed before the header was whole
             self.path.unlink()
             self.columns = None
-            return
+            return 0
         if len(complete) < n + 1:
             raise CheckpointError(
                 f"{self.path} holds {max(len(complete) - 1, 0)} complete rows, but the checkpoint holds {n} episodes"
             )
         write_atomic(self.path, "".join(complete[: n + 1]))
         self.columns = next(csv.reader(complete[:1])) if complete else None
+        return len(complete) - 1 - n
 
     def append(self, row: dict[str, Any]) -> None:
         if self.columns is None or any(k not in self.columns for k in row):
@@ -331,10 +333,23 @@ def _fmt(v: Any) -> Any:
     return v
 
 
+def _cell(text: str | None, path: Path, line: int, column: str) -> float:
+    """One progress.csv cell as a float (empty: NaN); a `ConfigError` naming the file, line and column otherwise."""
+    if text in ("", None):
+        return float("nan")
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{path}, line {line}, column {column!r}: {text!r} is not a number") from None
+
+
 def read_progress(path: Path) -> dict[str, list[float]]:
     """Columns of a `progress.csv` as float lists (empty cells as NaN). A last row still being
-    written (no line end yet) is left out, as `copy_record` leaves it."""
-    rows = list(csv.DictReader(complete_rows(Path(path).read_text()).splitlines()))
-    if not rows:
-        return {}
-    return {k: [float(r[k]) if r[k] not in ("", None) else float("nan") for r in rows] for k in rows[0]}
+    written (no line end yet) is left out, as `copy_record` leaves it. A cell that is not a number
+    is a `ConfigError` naming the file, its line, the column and the text."""
+    reader = csv.DictReader(complete_rows(Path(path).read_text()).splitlines())
+    cols: dict[str, list[float]] = {}
+    for row in reader:
+        for k in reader.fieldnames or []:
+            cols.setdefault(k, []).append(_cell(row[k], Path(path), reader.line_num, k))
+    return cols

@@ -112,6 +112,19 @@ def running_process(run_dir: Path, summary: dict | None = None) -> int | None:
     return None if summary.get("pid_start") not in (None, _start_ticks(pid)) else pid
 
 
+def _rows_after_summary(summary_path: Path, progress: Path) -> bool:
+    """Whether progress.csv was written after summary.json (by file times, which a copy without -p sets anew)."""
+    return summary_path.is_file() and progress.is_file() and summary_path.stat().st_mtime < progress.stat().st_mtime
+
+
+def _holds_budget(cfg: dict, cols: dict) -> bool:
+    """Whether a run's progress columns hold its budget: its episodes, or its max_env_steps where it has one."""
+    steps = cols.get("env_steps", [])
+    if cfg.get("max_env_steps") and len(steps) and steps[-1] >= cfg["max_env_steps"]:
+        return True
+    return isinstance(cfg.get("episodes"), int) and len(steps) >= cfg["episodes"]
+
+
 def run_state(run_dir: Path, now: float | None = None) -> dict:
     """One run's standing: algo, env, seed, episodes logged and planned, env steps, the checkpoint a
     resume starts from (episode), last-10 return and cost, violations, state, the seconds since
@@ -131,8 +144,8 @@ def run_state(run_dir: Path, now: float | None = None) -> dict:
         state = f"running? (on {summary['host']})"  # another machine's process: not checked from here
     elif state == "running":
         state = "running" if running_process(run_dir, summary) is not None else "stopped"
-    elif age is not None and summary_path.is_file() and summary_path.stat().st_mtime < progress.stat().st_mtime:
-        state = "stopped"  # rows logged after the summary: it ran again since, and wrote none
+    elif _rows_after_summary(summary_path, progress) and not (state == "finished" and _holds_budget(cfg, cols)):
+        state = "stopped"  # it ran again since, and wrote none (a finished run that holds its budget is finished)
     if state == "stopped" and "pid" not in summary and age is not None:  # no process recorded: judged by its log
         durations = np.diff(wall, prepend=0.0)[-STALE_EPISODES:]  # the last episodes' seconds
         episode_s = float(np.median(durations)) if len(durations) else 0.0
