@@ -30,6 +30,7 @@ BAD = {
     "wrong env keyword type": ([*TOY_CAP, "--set", "env_kwargs={dt: fast}"], "expected a float"),
     "infinite env keyword": ([*TOY_CAP, "--set", "env_kwargs={dt: .inf}"], "dt must be finite, got inf"),
     "out-of-range env keyword": ([*TOY_CAP, "--set", "env_kwargs={damping: 1.5}"], "0 <= damping < 1"),
+    "reproduce without a name": (["reproduce"], "give a reproduction name: cap-carracing, cap-gridworld,"),
     "zero simulations": (["reproduce", "cap-gridworld", "--simulations", "0"], "--simulations: must be >= 1"),
     "zero toy episodes": (["reproduce", "mpc-toy", "--episodes", "0"], "--episodes: must be >= 1"),
     "unknown mpc-toy algo": (["reproduce", "mpc-toy", "--algos", "rce,nope"], "unknown MPC algorithm(s) 'nope'"),
@@ -56,6 +57,15 @@ BAD = {
     "fractional seed": (["reproduce", "mpc-toy", "--seeds", "1.5"], f"'1.5' is not a seed; {SEEDS_HELP}"),
     "NaN planner alpha": ([*TOY_CAP, "--set", "agent.planner.alpha=nan"], "alpha must be a finite number, got nan"),
     "infinite planner alpha": ([*TOY_CAP, "--set", "agent.planner.alpha=inf"], "alpha must be a finite number"),
+    "MPC on a discrete env": (
+        [*TRAIN, "rce", "Gridworld8x8-v0"],
+        "Gridworld8x8-v0 has observation space Discrete(64) and action space Discrete(4): for discrete spaces use "
+        "tabular-cap (tabular envs) or an on-policy algorithm (ppo,",
+    ),
+    "visual CAP on a vector env": (
+        [*TRAIN, "cap-visual", "ToyPointHazard-v0"],
+        "ToyPointHazard-v0 gives Box(-inf, inf, (4,), float32): train cap-visual on CarRacingSkid-v0",
+    ),
 }
 
 

@@ -356,7 +356,7 @@ def test_eval_runs_fresh_episodes_of_the_saved_agent(algo, env, overrides, tmp_p
     if algo == "ppo":  # a deterministic policy on the same seeds: the same episodes again
         assert evaluate(tmp_path / "run", episodes=2, seed=7, record=False)["episodes"] == summary["episodes"]
     assert main(["eval", str(tmp_path / "run"), "--episodes", "1"]) == 0
-    assert "fresh episodes" in capsys.readouterr().out
+    assert "1 fresh episode," in capsys.readouterr().out  # one episode, not "1 fresh episodes"
     before = (tmp_path / "run" / "eval.json").read_text()
     elsewhere = tmp_path / "evals" / "two.json"  # --json: the summary there, the run's eval.json untouched
     assert main(["eval", str(tmp_path / "run"), "--episodes", "2", "--seed", "7", "--json", str(elsewhere)]) == 0
@@ -442,6 +442,46 @@ def test_eval_and_render_of_a_run_whose_config_was_cut_short_name_the_mismatch(r
         assert re.search(r"(missing key|unexpected key|size mismatch for) '?net\.layers\.", err), err
 
 
+def test_render_of_a_gridworld_run_names_the_tasks_that_render(tmp_path, capsys):
+    run = tmp_path / "grid"
+    args = ["train", "tabular-cap", "Gridworld8x8-v0", "--out", str(run), "--episodes", "1", "--no-progress"]
+    assert main([*args, *(f"--set={o}" for o in OVERRIDES)]) == 0
+    capsys.readouterr()
+    assert main(["render", str(run), "--out", str(tmp_path / "g.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "Gridworld8x8-v0 cannot be rendered; render works for the toy, MuJoCo and CarRacing tasks (" in err
+    assert "ToyPointHazard-v0" in err and "render_mode" not in err
+
+
+def test_render_into_a_folder_names_out(random_phase_run, tmp_path, capsys):
+    assert main(["render", str(random_phase_run), "--out", str(tmp_path)]) == 2
+    assert f"error: --out {tmp_path}: is a folder; give a file name" in capsys.readouterr().err
+
+
+def test_bench_planner_takes_omp_num_threads_and_says_each_configuration_on_stderr(monkeypatch, capsys):
+    import torch
+
+    import prudent.planning.bench as bench
+
+    monkeypatch.setattr(bench, "time_planner", lambda *a, **k: 0.5)  # no real planning calls
+    monkeypatch.setattr(bench, "matmul_peak", lambda *a, **k: 100.0)
+    monkeypatch.setattr(torch, "set_num_threads", lambda n: None)  # leave this process's threads alone
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert main(["bench", "planner", "--configs", "rce-cpu,cap", "--no-agreement"]) == 0
+    out, err = capsys.readouterr()
+    result = json.loads(out)
+    assert result["threads"] == 1 and list(result["configs"]) == ["rce-cpu", "cap"]
+    assert err.splitlines() == [
+        "bench rce-cpu float32 (1/4): 4 planning calls",
+        "bench rce-cpu bfloat16 (2/4): 4 planning calls",
+        "bench cap float32 (3/4): 4 planning calls",
+        "bench cap bfloat16 (4/4): 4 planning calls",
+    ]
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert main(["bench", "planner", "--configs", "cap", "--no-agreement"]) == 0
+    assert json.loads(capsys.readouterr().out)["threads"] == 2
+
+
 def _fake_run(run: Path, config: str, rows: int, summary: dict | None = None) -> Path:
     """A run folder of `rows` 20-step episodes, without checkpoints: what `prudent status` reads."""
     run.mkdir(parents=True)
@@ -451,6 +491,20 @@ def _fake_run(run: Path, config: str, rows: int, summary: dict | None = None) ->
     if summary is not None:
         write_json(run / "summary.json", summary)
     return run
+
+
+def test_plot_prints_the_path_it_wrote_and_names_a_missing_folder_and_an_empty_log(tmp_path, capsys):
+    run = _fake_run(tmp_path / "run", "algo: rce\nenv: ToyPointHazard-v0\nepisodes: 3\n", 2)
+    (tmp_path / "p").mkdir()
+    for out in (tmp_path / "p", tmp_path / "p" / "noext"):
+        assert main(["plot", str(run), "--out", str(out)]) == 0
+        assert f"figure: {out}.png" in capsys.readouterr().out.replace("\n", "")
+        assert Path(f"{out}.png").is_file()
+    assert main(["plot", str(tmp_path / "missing" / "folder")]) == 2
+    assert f"{tmp_path / 'missing' / 'folder'} does not exist" in capsys.readouterr().err
+    (run / "progress.csv").write_text("env_steps,episode,return,cost,cum_violations,wall_s\n")
+    assert main(["plot", str(run), "--out", str(tmp_path / "e.png")]) == 2
+    assert f"{run / 'progress.csv'}: no episodes logged yet" in capsys.readouterr().err
 
 
 def test_a_malformed_progress_log_names_its_file_line_column_and_text(tmp_path, capsys):
@@ -505,6 +559,12 @@ def test_a_resume_says_which_logged_episodes_it_drops_and_runs_again(tmp_path, c
     assert len(read_progress(run / "progress.csv")["episode"]) == 3
     assert main(["train", "--resume", str(run), "--episodes", "4", "--no-progress"]) == 0
     assert "dropped" not in capsys.readouterr().err  # nothing logged after its checkpoint
+
+
+def test_status_shows_under_a_minute_left_as_under_one_minute():
+    from prudent.cli import _duration
+
+    assert [_duration(s) for s in (0, 30, 59.9, 90, 7200)] == ["0 min", "<1 min", "<1 min", "2 min", "2.0 h"]
 
 
 def test_status_time_left_is_the_budget_left_at_the_recent_pace():

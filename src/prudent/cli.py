@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from datetime import datetime
 from pathlib import Path
@@ -108,8 +109,11 @@ def _cmd_train(args: argparse.Namespace) -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> None:
-    from prudent.experiments import experiment_spec
+    from prudent.config import ConfigError
+    from prudent.experiments import experiment_ids, experiment_spec
 
+    if not args.name:
+        raise ConfigError(f"give a reproduction name: {', '.join(experiment_ids())} (prudent reproduce --help)")
     spec = experiment_spec(args.name)
     parser = ArgumentParser(prog=f"prudent reproduce {spec.id}", description=spec.description)
     spec.add_arguments(parser)
@@ -134,6 +138,20 @@ def _cmd_plot(args: argparse.Namespace) -> None:
     console.print(f"figure: {path}")
 
 
+BENCH_THREADS = 2  # `prudent bench planner --threads` without OMP_NUM_THREADS set
+
+
+def _bench_threads() -> int:
+    """The default of `bench --threads`: OMP_NUM_THREADS where it is a positive integer, else 2."""
+    value = os.environ.get("OMP_NUM_THREADS", "").strip()
+    return int(value) if value.isdigit() and int(value) > 0 else BENCH_THREADS
+
+
+def _say(line: str) -> None:
+    """A progress line on stderr (stdout carries the command's JSON)."""
+    print(line, file=sys.stderr, flush=True)
+
+
 def _cmd_bench(args: argparse.Namespace) -> None:
     from prudent.config import ConfigError
     from prudent.planning.bench import CONFIGS, planner_benchmark, precision_agreement
@@ -146,8 +164,10 @@ def _cmd_bench(args: argparse.Namespace) -> None:
     from prudent.device import resolve_device
 
     device = str(resolve_device(args.device))
-    result = planner_benchmark(names, repeats=args.repeats, threads=args.threads, device=device)
+    threads = args.threads or _bench_threads()
+    result = planner_benchmark(names, repeats=args.repeats, threads=threads, device=device, report=_say)
     if not args.no_agreement:
+        _say("bench bfloat16 agreement: plans from 20 recorded toy states")
         result["bfloat16_agreement"] = precision_agreement()
     print(json.dumps(result, indent=2))
     if args.out:
@@ -169,8 +189,9 @@ def _cmd_eval(args: argparse.Namespace) -> None:
                        deterministic=not args.stochastic,
                        model_quality=Path(args.model_quality) if args.model_quality else None,
                        overrides=args.set, progress=not args.no_progress, out=args.json)  # fmt: skip
+    episodes = f"{args.episodes} fresh episode{'s' if args.episodes != 1 else ''}"
     table = Table("episode", "return", "cost", "violation", "length",
-                  title=f"{summary['algo']} on {summary['env']}: {args.episodes} fresh episodes, "
+                  title=f"{summary['algo']} on {summary['env']}: {episodes}, "
                         f"{summary['checkpoint']} (episode {summary['trained_episodes']})"
                         + (f", with {' '.join(args.set)}" if args.set else ""))  # fmt: skip
     for r in summary["episodes"]:
@@ -201,7 +222,9 @@ def _cmd_render(args: argparse.Namespace) -> None:
 
 
 def _duration(seconds: float) -> str:
-    """Seconds as minutes under two hours (`45 min`), else hours (`3.2 h`)."""
+    """Seconds as minutes under two hours (`45 min`, `<1 min` for under one), else hours (`3.2 h`)."""
+    if 0 < seconds < 60:
+        return "<1 min"
     return f"{seconds / 60:.0f} min" if seconds < 7200 else f"{seconds / 3600:.1f} h"
 
 
@@ -315,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
         add_help=False,
     )
     p.add_argument("-h", "--help", action=_ReproduceHelp, nargs=0, help="show this help and the reproductions")
-    p.add_argument("name", metavar="NAME", help="a reproduction's name (listed by --help)")
+    p.add_argument("name", metavar="NAME", nargs="?", help="a reproduction's name (listed by --help)")
     p.add_argument("rest", nargs=argparse.REMAINDER, help="the reproduction's own options")
     p.set_defaults(func=_cmd_reproduce)
 
@@ -323,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("what", choices=["planner"])
     p.add_argument("--configs", default="rce,rce-cpu,cap", help="comma-separated: rce, rce-cpu, cap")
     p.add_argument("--repeats", type=positive_int, default=3)
-    p.add_argument("--threads", type=positive_int, default=2)
+    p.add_argument("--threads", type=positive_int, help="CPU threads (default: OMP_NUM_THREADS where set, else 2)")
     p.add_argument("--device", default="cpu", help="where the planner runs: cpu, cuda, cuda:N or auto")
     p.add_argument("--no-agreement", action="store_true", help="skip the bfloat16-vs-float32 plan comparison")
     p.add_argument("--out", help="also write the JSON here")

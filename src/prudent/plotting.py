@@ -38,7 +38,8 @@ def plot_panels(
     titles: Mapping[str, str] | None = None,
     hlines: Mapping[str, float] | None = None,
 ) -> Path:
-    """Draw `curves[label][metric]` in one panel per metric and save a PNG to `out`."""
+    """Draw `curves[label][metric]` in one panel per metric and save a PNG to `out` (`.png` added to
+    a name without a suffix, as matplotlib does); returns the path written."""
     titles, hlines = titles or {}, hlines or {}
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.4), squeeze=False)
     for ax, metric in zip(axes[0], metrics, strict=False):
@@ -68,7 +69,7 @@ def plot_panels(
     rows = -(-len(labels) // ncol)
     fig.legend(handles, labels, loc="lower center", ncol=ncol, frameon=False)
     fig.tight_layout(rect=(0, 0.06 + 0.05 * rows, 1, 1))
-    out = Path(out)
+    out = Path(out) if Path(out).suffix else Path(out).with_suffix(".png")
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -147,6 +148,8 @@ def seed_bands(curves: Mapping[str, Mapping[str, Curve]]) -> dict[str, dict[str,
 def _progress_curves(path: Path, metrics: Sequence[str]) -> dict[str, Curve]:
     """Curves against env steps of the named metrics of one progress log (a progress.csv)."""
     cols = read_progress(path)
+    if not cols:
+        raise ConfigError(f"{path}: no episodes logged yet")
     missing = [m for m in ("env_steps", *metrics) if m not in cols]
     if missing:
         raise ConfigError(f"{path} has no column {missing[0]!r}; columns: {', '.join(cols)}")
@@ -190,6 +193,10 @@ def plot_dirs(dirs: Sequence[Path], metrics: Sequence[str], out: Path, bands: bo
                         by_metric[metric] = Curve(x, mean, np.array(c["std"]))
                 label = f"{d.name}:{name}" if len(dirs) > 1 else name
                 curves[label], windows[label] = by_metric, summary.get("curve_window", 1)
+        elif not d.exists():
+            raise ConfigError(
+                f"{d} does not exist; give run directories, progress logs (.csv) or experiment directories"
+            )
         else:
             raise ConfigError(
                 f"{d} is neither a run directory (progress.csv), a progress log (.csv) nor an experiment "

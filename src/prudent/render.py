@@ -114,10 +114,11 @@ def evaluate(
     overrides: list[str] | tuple = (),
     progress: bool = False,
     out: Path | None = None,
+    render_flag: str = "--render",
 ) -> dict:
     """Run `episodes` fresh episodes of the run's agent (its config with `overrides` on top);
     returns (and, if `record`, writes to `out`, by default the run's eval.json) the per-episode and
-    mean return, cost (J_c) and violations."""
+    mean return, cost (J_c) and violations. `render_flag` is the option that errors about `render` name."""
     from prudent.seeding import derive_seed
     from prudent.train.progress import progress_bar
     from prudent.train.rundir import check_output_path, warn, write_json
@@ -132,7 +133,7 @@ def evaluate(
             "model-based agents (the MPC agents, cmbpo, cap-visual)"
         )
     json_out = check_output_path(Path(out) if out is not None else run_dir / "eval.json", "--json") if record else None
-    for what, target in (("--render", render), ("--model-quality", model_quality)):
+    for what, target in ((render_flag, render), ("--model-quality", model_quality)):
         if target is not None:  # before the episodes: an unwritable path would lose them at the end
             check_output_path(Path(target), what)
     limit, discount = env.unwrapped.cost_limit, env.unwrapped.cost_discount
@@ -221,5 +222,5 @@ def _write_gif(frames: list, out: Path, fps: int) -> None:
 
 def render_run(run_dir: Path, out: Path, episodes: int = 1, seed: int = EVAL_SEED, fps: int = 15) -> Path:
     """`prudent render`: an animated GIF of `episodes` fresh episodes of the run's agent."""
-    evaluate(run_dir, episodes, seed, render=out, fps=fps, record=False)
+    evaluate(run_dir, episodes, seed, render=out, fps=fps, record=False, render_flag="--out")
     return Path(out)

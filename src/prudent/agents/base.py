@@ -6,7 +6,32 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import gymnasium as gym
 import numpy as np
+
+from prudent.errors import ConfigError
+
+VISUAL_ENVS = ("CarRacingSkid-v0",)  # the registered tasks with image observations (cap-visual's)
+
+
+def env_name(env: gym.Env) -> str:
+    """The registered id of `env` (set by `prudent.envs.make`), else its class name."""
+    return getattr(env.unwrapped, "env_id", type(env.unwrapped).__name__)
+
+
+def require_box_spaces(env: gym.Env, who: str) -> None:
+    """A ConfigError naming `env`, its spaces and the algorithms for discrete spaces, unless both
+    of its spaces are Box (what `who`, e.g. "MPC agents", needs)."""
+    obs_space, act_space = env.observation_space, env.action_space
+    if isinstance(obs_space, gym.spaces.Box) and isinstance(act_space, gym.spaces.Box):
+        return
+    from prudent.agents.onpolicy import ONPOLICY_ALGORITHMS
+
+    raise ConfigError(
+        f"{who} need Box observation and action spaces; {env_name(env)} has observation space {obs_space} and "
+        f"action space {act_space}: for discrete spaces use tabular-cap (tabular envs) or an on-policy "
+        f"algorithm ({', '.join(ONPOLICY_ALGORITHMS)})"
+    )
 
 
 @dataclass(frozen=True)

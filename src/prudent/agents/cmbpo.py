@@ -43,7 +43,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from prudent.agents.base import EpisodeStats, merge_update_metrics
+from prudent.agents.base import EpisodeStats, merge_update_metrics, require_box_spaces
 from prudent.agents.onpolicy.agent import actor_critic_state, fit_values, load_actor_critic_state
 from prudent.agents.onpolicy.core import GaussianPolicy, OnPolicyConfig, RunningNormalizer, ValueNet, gae, log_prob
 from prudent.agents.onpolicy.cpo import CPOConfig, cpo_update
@@ -191,8 +191,7 @@ class CMBPOAgent:
 
     def __init__(self, env: gym.Env, cfg: CMBPOConfig, seed: int) -> None:
         base = env.unwrapped
-        if not isinstance(env.action_space, gym.spaces.Box) or not isinstance(env.observation_space, gym.spaces.Box):
-            raise ConfigError("CMBPO needs Box observation and action spaces")
+        require_box_spaces(env, "CMBPO agents")
         if not (hasattr(base, "cost_fn") and hasattr(base, "termination_fn")):
             raise ConfigError(
                 f"CMBPO needs an env with known cost and termination functions (cost_fn, termination_fn); "

@@ -34,7 +34,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from prudent.agents.base import EpisodeStats
+from prudent.agents.base import EpisodeStats, require_box_spaces
 from prudent.config import param, validate
 from prudent.device import resolve_device, set_threads
 from prudent.envs.registry import STATE_RESAMPLED
@@ -158,8 +158,7 @@ class MPCAgent:
     """Model-predictive control over a learned ensemble; see the module docstring."""
 
     def __init__(self, env: gym.Env, cfg: MPCConfig, seed: int) -> None:
-        if not isinstance(env.action_space, gym.spaces.Box) or not isinstance(env.observation_space, gym.spaces.Box):
-            raise ConfigError("MPC agents need Box observation and action spaces")
+        require_box_spaces(env, "MPC agents")
         base = env.unwrapped
         set_threads(cfg.threads)
         self.device = resolve_device(cfg.device)

@@ -41,7 +41,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from prudent.agents.base import EpisodeStats
+from prudent.agents.base import VISUAL_ENVS, EpisodeStats, env_name
 from prudent.config import param, validate
 from prudent.device import resolve_device, set_threads
 from prudent.errors import ConfigError, NonFiniteError
@@ -127,7 +127,10 @@ class VisualCAPAgent:
     def __init__(self, env: gym.Env, cfg: VisualCAPConfig, seed: int) -> None:
         obs_space, act_space = env.observation_space, env.action_space
         if not (isinstance(obs_space, gym.spaces.Box) and obs_space.dtype == np.uint8 and obs_space.shape[-1] == 3):
-            raise ConfigError(f"cap-visual needs uint8 (H, W, 3) image observations, got {obs_space}")
+            raise ConfigError(
+                f"cap-visual needs uint8 (H, W, 3) image observations; {env_name(env)} gives {obs_space}: "
+                f"train cap-visual on {' or '.join(VISUAL_ENVS)}"
+            )
         if obs_space.shape[:2] != (64, 64):
             raise ConfigError(f"cap-visual's PlaNet model reads 64 x 64 images, got {obs_space.shape[:2]}")
         if not isinstance(act_space, gym.spaces.Box):

@@ -89,14 +89,25 @@ def spec(env_id: str) -> EnvSpec:
     return _REGISTRY[env_id]
 
 
+def renders(env_id: str) -> bool:
+    """Whether `env_id` draws frames (`render_mode="rgb_array"`), by its class's `metadata`."""
+    metadata = getattr(spec(env_id).entry_point, "metadata", None) or {}
+    return "rgb_array" in metadata.get("render_modes", ())
+
+
+def check_renders(env_id: str) -> None:
+    """A ConfigError naming the ids that render unless `env_id` draws frames."""
+    if not renders(env_id):
+        drawn = ", ".join(i for i in env_ids() if renders(i))
+        raise ConfigError(
+            f"{env_id} cannot be rendered; render works for the toy, MuJoCo and CarRacing tasks ({drawn})"
+        )
+
+
 def _check_kwargs(env_spec: EnvSpec, kwargs: dict[str, Any]) -> None:
     params = inspect.signature(env_spec.entry_point).parameters
-    if (
-        "render_mode" in kwargs
-        and "render_mode" not in params
-        and not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-    ):
-        raise ConfigError(f"environment '{env_spec.id}' does not render frames")
+    if kwargs.get("render_mode") is not None:
+        check_renders(env_spec.id)
     var_keyword = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
     hints = typing.get_type_hints(env_spec.entry_point.__init__)
     for key, value in kwargs.items():

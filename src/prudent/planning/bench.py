@@ -172,9 +172,16 @@ def precision_agreement(states: int = 20, seed: int = 0) -> dict:
     }
 
 
-def planner_benchmark(names: list[str], repeats: int = 3, threads: int = 2, device: str = "cpu") -> dict:
+def planner_benchmark(
+    names: list[str],
+    repeats: int = 3,
+    threads: int = 2,
+    device: str = "cpu",
+    report: Callable[[str], None] | None = None,
+) -> dict:
     """Per configuration: seconds per call in float32 and bfloat16 on `device`, and (on the CPU)
-    the share of the machine's batched-matmul rate the planner reaches."""
+    the share of the machine's batched-matmul rate the planner reaches. `report` is told each
+    configuration and precision as its timing starts (a progress line)."""
     from prudent.planning.precision import cpu_info
 
     torch.set_num_threads(threads)
@@ -186,6 +193,9 @@ def planner_benchmark(names: list[str], repeats: int = 3, threads: int = 2, devi
         rows = c.members * c.particles * c.samples
         entry = {"config": vars(c) | {"hidden": list(c.hidden)}, "gflop_per_call": flops_per_call(c) / 1e9}
         for dtype_name, dtype in (("float32", torch.float32), ("bfloat16", torch.bfloat16)):
+            if report is not None:
+                done = 2 * names.index(name) + (dtype_name == "bfloat16")
+                report(f"bench {name} {dtype_name} ({done + 1}/{2 * len(names)}): {repeats + 1} planning calls")
             seconds = time_planner(c, dtype, repeats, device)
             achieved = flops_per_call(c) / seconds / 1e9
             entry[dtype_name] = {
