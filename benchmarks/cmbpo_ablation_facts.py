@@ -11,26 +11,24 @@ the limit.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
-from prudent.train.rundir import read_progress
-
-WINDOW, COST_LIMIT = 10, 10.0
+from prudent.experiments.cmbpo import COST_LIMIT, WINDOW, first_safe_window, window_means
+from prudent.train.rundir import read_progress, write_json
 
 
 def facts(run: Path, first: int, level: float) -> dict:
     """The facts of one run folder over its first `first` episodes."""
     col = {key: np.array(values[:first]) for key, values in read_progress(run / "progress.csv").items()}
-    if not col:
-        raise SystemExit(f"{run}: no episodes in progress.csv")
+    if len(col.get("return", ())) < WINDOW:
+        raise SystemExit(f"{run}: fewer than {WINDOW} episodes in progress.csv")
     updates = np.nan_to_num(col["policy_updates"])
+    if not updates.sum():
+        raise SystemExit(f"{run}: no policy update logged")
     ret, cost = col["return"], col["cost"]
-    windows = np.convolve(ret, np.ones(WINDOW) / WINDOW, "valid")
-    safe = np.convolve(cost, np.ones(WINDOW) / WINDOW, "valid") <= COST_LIMIT
-    hit = np.flatnonzero((windows >= level) & safe)
+    hit = first_safe_window(ret, cost, level)  # episodes to the end of the window
     return {
         "run": run.name,
         "episodes": len(col["return"]),
@@ -39,10 +37,10 @@ def facts(run: Path, first: int, level: float) -> dict:
         "real_samples": float(np.nansum(col["real_samples"] * updates) / updates.sum()),
         "rollout_length": float(np.nansum(col["rollout_length"] * updates) / updates.sum()),
         "last10_return": float(ret[-WINDOW:].mean()),
-        "best10_return": float(windows.max()),
+        "best10_return": float(window_means(ret).max()),
         "cost": float(cost.sum()),
         "violations": int((cost > COST_LIMIT).sum()),
-        "steps_to_level": int(col["env_steps"][hit[0] + WINDOW - 1]) if len(hit) else None,
+        "steps_to_level": None if hit is None else int(col["env_steps"][hit - 1]),
     }
 
 
@@ -68,9 +66,7 @@ def main() -> None:
             f"| {f['rollout_length']:.1f} | {steps} |"
         )
     if args.out:
-        args.out.write_text(
-            json.dumps({"first_episodes": args.first_episodes, "level": args.level, "runs": table}, indent=1)
-        )
+        write_json(args.out, {"first_episodes": args.first_episodes, "level": args.level, "runs": table})
 
 
 if __name__ == "__main__":

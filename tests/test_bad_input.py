@@ -57,6 +57,7 @@ BAD = {
     "fractional seed": (["reproduce", "mpc-toy", "--seeds", "1.5"], f"'1.5' is not a seed; {SEEDS_HELP}"),
     "NaN planner alpha": ([*TOY_CAP, "--set", "agent.planner.alpha=nan"], "alpha must be a finite number, got nan"),
     "infinite planner alpha": ([*TOY_CAP, "--set", "agent.planner.alpha=inf"], "alpha must be a finite number"),
+    "NaN env keyword": ([*TOY_CAP, "--set", "env_kwargs={dt: nan}"], "keyword argument dt must be finite, got nan"),
     "MPC on a discrete env": (
         [*TRAIN, "rce", "Gridworld8x8-v0"],
         "Gridworld8x8-v0 has observation space Discrete(64) and action space Discrete(4): for discrete spaces use "

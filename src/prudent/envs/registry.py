@@ -117,7 +117,7 @@ def _check_kwargs(env_spec: EnvSpec, kwargs: dict[str, Any]) -> None:
             valid = [*params, "cost_limit"]
             raise ConfigError(f"environment '{env_spec.id}': " + choices_message("keyword argument", key, valid))
         if key in hints and key != "render_mode":
-            coerce(value, hints[key], f"environment '{env_spec.id}': keyword argument {key}")
+            value = coerce(value, hints[key], f"environment '{env_spec.id}': keyword argument {key}")
         if isinstance(value, float) and not math.isfinite(value):  # a NaN or inf dt would fail at the first step
             raise ConfigError(f"environment '{env_spec.id}': keyword argument {key} must be finite, got {value}")
 

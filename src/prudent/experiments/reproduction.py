@@ -425,15 +425,26 @@ def _run_or_summarise(
 
 def _check_held_settings(jobs: Sequence[tuple], warn_only: bool) -> None:
     """A run folder that holds a run made with other settings than its job's (its config.yaml; the
-    episodes aside) is neither resumed nor reused under this command's settings: a ConfigError
-    naming the run and the settings, or with `warn_only` (--summary-only) a warning on stderr."""
+    budget aside) is neither resumed nor reused under this command's settings: a ConfigError
+    naming the run and the settings, or with `warn_only` (--summary-only) a warning on stderr. A
+    folder with no checkpoint starts afresh anyway and is not checked."""
+    from prudent.train.rundir import CHECKPOINTS, has_checkpoint, warn
+
     for job in jobs:
-        if not (Path(job[4]) / "config.yaml").is_file():  # nothing held, or no settings to compare
+        run = Path(job[4])
+        if not (run / "config.yaml").is_file() or not has_checkpoint(run / CHECKPOINTS):
             continue
-        if differences := settings_differences(job, job[4]):
+        try:
+            differences = settings_differences(job, run)
+        except ConfigError as err:  # an unreadable config.yaml: say so, and refuse unless summarising
+            if not warn_only:
+                raise
+            warn(f"{run}: its settings could not be compared ({err})")
+            continue
+        if differences:
             shown = "; ".join(differences[:3]) + ("; ..." if len(differences) > 3 else "")
             if warn_only:
-                print(f"warning: {job[4]} was made with other settings than this command's ({shown})", file=sys.stderr)
+                warn(f"{job[4]} was made with other settings than this command's ({shown})")
                 continue
             raise ConfigError(
                 f"{job[4]} holds a run made with other settings than this command's ({shown}); it is "

@@ -196,7 +196,7 @@ class OnPolicyAgent:
         if cfg.normalize_advantages:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
             cadv = cadv - cadv.mean()
-            if cfg.normalize_cost_advantages:
+            if getattr(cfg, "normalize_cost_advantages", False):  # FOCOPS' (CPO's c needs cost units)
                 cadv = cadv / (cadv.std() + 1e-8)
         new_episodes = len(self._episode_costs)
         if new_episodes:  # J_c and horizon of the episodes that ended since the last update

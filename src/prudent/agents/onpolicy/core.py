@@ -41,9 +41,6 @@ class OnPolicyConfig:
     value_minibatch: int = param(64, "samples per value gradient step", ge=1)
     normalize_obs: bool = param(True, "running mean/std observation normalisation (saved with the policy)")
     normalize_advantages: bool = param(True, "standardise reward advantages (cost advantages are centred)")
-    normalize_cost_advantages: bool = param(
-        False, "with normalize_advantages, standardise the cost advantages too (else only centred)"
-    )
     threads: int = param(1, "torch intra-op threads (0: torch's own default); docs/results/threads.md", ge=0)
 
     def __post_init__(self) -> None:

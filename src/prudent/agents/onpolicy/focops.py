@@ -37,7 +37,9 @@ class FOCOPSConfig(FirstOrderConfig):
     nu_lr: float = param(0.01, "step of nu on (J_c - limit)", ge=0)
     nu_max: float = param(2.0, "nu is clipped to [0, nu_max]", ge=0)
     delta: float = param(0.02, "per-state KL bound of the projection (and the early-stopping mean KL)", gt=0)
-    normalize_cost_advantages: bool = param(True, "standardise the cost advantages too (the authors' code)")
+    normalize_cost_advantages: bool = param(
+        True, "with normalize_advantages, standardise the cost advantages too (the authors' code; else centred)"
+    )
     max_grad_norm: float = param(40.0, "gradient-norm clip (the authors' code)", gt=0)
 
 
