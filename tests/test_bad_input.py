@@ -116,6 +116,21 @@ def test_an_unwritable_out_is_refused_before_anything_runs(tmp_path, capsys):
         assert _run([*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(locked / "run")]) == 2
 
 
+def test_a_fresh_run_into_a_folder_of_other_files_is_refused_unless_overwrite(tmp_path, capsys):
+    out = tmp_path / "notes"
+    out.mkdir()
+    for name in ("notes.txt", "a.csv", "b.csv", "plots"):
+        (out / name).write_text("mine\n")
+    base = [*TRAIN, "tabular-cap", "Gridworld8x8-v0", "--out", str(out), "--episodes", "1"]
+    small = ["--set", "agent.samples=100", "--set", "agent.initial_samples=100", "--set", "tensorboard=false"]
+    assert _run([*base, *small]) == 2
+    err = capsys.readouterr().err
+    assert f"{out} holds files that are not a run's (a.csv, b.csv, notes.txt, ...)" in err, err
+    assert "give an empty or new --out" in err and not (out / "config.yaml").exists()
+    assert _run([*base, *small, "--overwrite"]) == 0  # as before: the run beside them, theirs kept
+    assert (out / "notes.txt").read_text() == "mine\n" and (out / "progress.csv").is_file()
+
+
 def test_a_fresh_run_into_a_crashed_run_directory_is_refused_unless_overwrite(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()

@@ -278,6 +278,39 @@ def test_a_runs_record_is_copied_when_it_ends_before_a_later_run_fails(tmp_path,
     assert (records / "pets-s0" / "progress.csv").is_file() and not (records / "pets-s1").exists()
 
 
+def test_a_summary_only_title_gives_the_episodes_the_runs_hold_not_the_commands_budget(tmp_path):
+    from prudent.experiments import mpc_toy
+
+    argv = ["--seeds", "2", "--workers", "1", "--algos", "pets", *SHORT_TOY, *TINY_MPC, "--out", str(tmp_path)]
+    mpc_toy.REPRODUCTION.reproduce([*argv, "--episodes", "2"])
+    summary = mpc_toy.REPRODUCTION.reproduce([*argv, "--episodes", "3", "--summary-only"])
+    assert summary["episodes"] == 2 and "x 2 episodes" in (tmp_path / "table.md").read_text()
+    progress = tmp_path / "runs" / "pets-s1" / "progress.csv"
+    progress.write_text("".join(progress.read_text().splitlines(True)[:2]))  # seed 1 holds 1 episode
+    summary = mpc_toy.REPRODUCTION.reproduce([*argv, "--episodes", "3", "--summary-only"])
+    assert summary["episodes"] == "1-2" and "x 1-2 episodes" in (tmp_path / "table.md").read_text()
+    cut = mpc_toy.REPRODUCTION.reproduce([*argv, "--episodes", "3", "--summary-only", "--first-episodes", "1"])
+    assert cut["episodes"] == 3  # a cut names what it measures: the budget stands
+
+
+def test_runs_made_before_a_task_was_added_or_dropped_are_found_where_they_are(tmp_path):
+    from prudent.experiments import mpc_toy
+    from prudent.experiments.reproduction import run_dir
+
+    rep, runs, both = mpc_toy.REPRODUCTION, tmp_path / "runs", ["ToyPointHazard-v0", "ToySinkhole-v0"]
+    (runs / "rce-s0").mkdir(parents=True)
+    (runs / "rce-s0" / "config.yaml").write_text("algo: rce\nenv: ToyPointHazard-v0\n")  # a single-task run
+    assert run_dir(rep, runs, both, "ToyPointHazard-v0", "rce", 0) == runs / "rce-s0"  # found, not retrained
+    assert run_dir(rep, runs, both, "ToySinkhole-v0", "rce", 0) == runs / "ToySinkhole-v0" / "rce-s0"  # not its env
+    assert run_dir(rep, runs, both, "ToyPointHazard-v0", "rce", 1) == runs / "ToyPointHazard-v0" / "rce-s1"
+    (runs / "ToySinkhole-v0" / "pets-s0").mkdir(parents=True)
+    (runs / "ToySinkhole-v0" / "pets-s0" / "config.yaml").write_text("algo: pets\nenv: ToySinkhole-v0\n")
+    assert run_dir(rep, runs, ["ToySinkhole-v0"], "ToySinkhole-v0", "pets", 0) == runs / "ToySinkhole-v0" / "pets-s0"
+    (runs / "pets-s0").mkdir()
+    (runs / "pets-s0" / "config.yaml").write_text("algo: pets\nenv: ToySinkhole-v0\n")  # each layout's own wins
+    assert run_dir(rep, runs, ["ToySinkhole-v0"], "ToySinkhole-v0", "pets", 0) == runs / "pets-s0"
+
+
 def test_page_gets_the_new_table_in_place_of_the_stale_one_and_nothing_else_changes(tmp_path):
     from prudent.errors import ConfigError
     from prudent.experiments.reproduction import replace_tables

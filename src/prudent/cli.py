@@ -103,9 +103,26 @@ def _cmd_train(args: argparse.Namespace) -> None:
         cfg, agent_cfg = resolve_config(args.algo, args.env, args.config, overrides)
         stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
         run_dir = Path(args.out) if args.out else Path("runs") / f"{cfg.algo}-{cfg.env}-s{cfg.seed}-{stamp}"
+        if not args.overwrite:
+            _check_out_is_free(run_dir)
         summary = train(run_dir, cfg, agent_cfg, progress=not args.no_progress, overwrite=args.overwrite)
     print(json.dumps(summary, indent=2))
     console.print(f"run directory: {run_dir}")
+
+
+def _check_out_is_free(run_dir: Path) -> None:
+    """Refuse a fresh run into a folder that holds files that are not a run's (a run there is
+    refused by `train` itself, naming --resume); --overwrite writes the run beside them."""
+    from prudent.config import ConfigError
+    from prudent.train.rundir import foreign_files, holds_run
+
+    if holds_run(run_dir) or not (names := foreign_files(run_dir)):
+        return
+    shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+    raise ConfigError(
+        f"{run_dir} holds files that are not a run's ({shown}): give an empty or new --out, "
+        "or --overwrite to write the run beside them"
+    )
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> None:

@@ -91,11 +91,11 @@ TASK_EPISODES = {
 }
 
 
-def budget_label(episodes: int | dict[str, int]) -> str:
-    """`N episodes`, or per task where the tasks' budgets differ."""
-    if isinstance(episodes, int):
+def budget_label(episodes: int | str | dict[str, int | str]) -> str:
+    """`N episodes` (or `LOW-HIGH episodes`: what --summary-only's runs hold), or per task where they differ."""
+    if not isinstance(episodes, dict):
         return f"{episodes} episodes"
-    by_count: dict[int, list[str]] = {}
+    by_count: dict[int | str, list[str]] = {}
     for task, n in episodes.items():
         by_count.setdefault(n, []).append(task)
     return "episodes per task: " + "; ".join(f"{n} ({', '.join(ts)})" for n, ts in by_count.items())

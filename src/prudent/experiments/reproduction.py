@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from prudent.config import nonnegative_int, positive_int
+from prudent.config import load_yaml, nonnegative_int, positive_int
 from prudent.errors import ConfigError
 from prudent.experiments import ExperimentSpec
 from prudent.experiments.sweep import (
@@ -267,8 +267,24 @@ def _per_task(rep: Reproduction, tasks: Sequence[str]) -> bool:
 
 def run_dir(rep: Reproduction, runs: Path, tasks: Sequence[str], task: str, method: str, seed: int) -> Path:
     """RUNS/METHOD-sSEED for a single-task reproduction, RUNS/TASK/METHOD-sSEED otherwise (RUNS: OUT/runs,
-    or the --records folder)."""
-    return (runs / task if _per_task(rep, tasks) else runs) / f"{method}-s{seed}"
+    or the --records folder); but where that holds no run and the other layout's folder holds one on
+    `task` (made before a task was added to --tasks, or dropped from it), that one."""
+    flat, nested = runs / f"{method}-s{seed}", runs / task / f"{method}-s{seed}"
+    path, other = (nested, flat) if _per_task(rep, tasks) else (flat, nested)
+    return other if not _holds_run(path) and _run_env(other) == task else path
+
+
+def _holds_run(path: Path) -> bool:
+    """Whether the folder holds a run (its config.yaml)."""
+    return (path / "config.yaml").is_file()
+
+
+def _run_env(path: Path) -> str | None:
+    """The env id in the run's config.yaml; None where the folder holds no run."""
+    if not _holds_run(path):
+        return None
+    env = load_yaml(path / "config.yaml").get("env")
+    return env if isinstance(env, str) else None
 
 
 def model_based_episodes(rep: Reproduction, task: str, episodes: int | None) -> int:
@@ -353,6 +369,13 @@ def run(rep: Reproduction, args: argparse.Namespace) -> dict:
         }
         for task in tasks
     }
+    if args.summary_only and not cut.applies:  # the title says what the runs hold, where less than asked
+        model_based = [m for m in methods if rep.mf_episodes is None or not rep.methods[m].model_free]
+        held = {
+            t: [logged_episodes(_where(rep, runs, tasks, t, m, s, recorded)) for m in model_based for s in landed[t, m]]
+            for t in tasks
+        }
+        episodes_label = held_label(episodes_label, task_budget, {t: held[t] for t in tasks if held[t]})
     jobs = [job for job in jobs if job[4] not in missing]
     if records is not None and not args.from_records:
         for job in jobs:
@@ -527,6 +550,11 @@ class Cut:
     episodes: int = 0
     steps: int = 0
 
+    @property
+    def applies(self) -> bool:
+        """Whether the cut keeps less than every run holds (--first-episodes or --first-steps)."""
+        return bool(self.episodes or self.steps)
+
     def length(self, progress: Mapping[str, Sequence[float]]) -> int:
         """How many of the run's logged episodes the cut keeps."""
         n = len(progress["episode"])
@@ -538,6 +566,29 @@ class Cut:
             reached = np.flatnonzero(np.asarray(progress["env_steps"][:n]) >= self.steps)
             n = int(reached[0]) + 1 if reached.size else n
         return n
+
+
+def logged_episodes(run: Path) -> int:
+    """How many episodes the run's progress.csv logs."""
+    return len(read_progress(run / "progress.csv").get("episode", ()))
+
+
+def episode_range(counts: Sequence[int]) -> int | str:
+    """`N` where the runs hold N episodes each, else `LOW-HIGH`."""
+    low, high = min(counts), max(counts)
+    return low if low == high else f"{low}-{high}"
+
+
+def held_label(
+    label: int | dict[str, int], task_budget: Mapping[str, int], held: Mapping[str, Sequence[int]]
+) -> int | str | dict[str, int | str]:
+    """The summary's `episodes` under --summary-only: `label` (the command's budget) where every run
+    holds it, else what the runs hold, per task where the tasks differ (`held`: each task's runs'
+    episode counts)."""
+    if all(min(counts) >= task_budget[t] for t, counts in held.items()):
+        return label
+    per_task = {t: episode_range(held[t]) if t in held else n for t, n in task_budget.items()}
+    return next(iter(per_task.values())) if len(set(per_task.values())) == 1 else per_task
 
 
 def _measure(rep: Reproduction, dirs: list[Path], method: str, task: str, cut: Cut = Cut()) -> dict:

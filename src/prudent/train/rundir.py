@@ -103,6 +103,14 @@ def holds_run(run_dir: Path) -> bool:
     return any((Path(run_dir) / name).exists() for name in RUN_FILES[:5])
 
 
+def foreign_files(run_dir: Path) -> list[str]:
+    """The names in `run_dir` that are not a run's (its files, checkpoints, tb, aborted-TIME/), sorted."""
+    if not Path(run_dir).is_dir():
+        return []
+    ours = {*RUN_FILES, "render.gif", "eval.json"}
+    return sorted(p.name for p in Path(run_dir).iterdir() if p.name not in ours and not p.name.startswith("aborted-"))
+
+
 def read_summary(run_dir: Path, strict: bool = False) -> dict[str, Any]:
     """A run's or an experiment's summary.json, or {} where it has none. One that does not read (cut
     short, malformed) is {} too, or with `strict` a `ConfigError` naming the file and the fault."""
