@@ -398,3 +398,32 @@ def test_plan_metrics_count_the_decisions_whose_last_iteration_fell_back():
     pets.fit()
     pets.act(obs)
     assert pets.last_plan.feasible == -1 and "plan/no_feasible" not in pets.plan_metrics()
+
+
+def test_a_learned_cost_head_predicts_the_hazard_it_was_fitted_on():
+    """cost_model=learned: the dynamics model's cost head (here MPC-CEM's deterministic ensemble),
+    fitted on transitions drawn over the toy task, tells a step that ends inside the hazard from
+    one far from it; the planner's cost function is that head (no known cost). (A Gaussian
+    ensemble's head, early-stopped on its holdout MSE, predicts only 0.12-0.14 at the hazard's
+    centre from the same data: measured, not pinned.)"""
+    overrides = ["agent.cost_model=learned", "agent.dynamics.learn_cost=true", "agent.dynamics.hidden=[64, 64]"]
+    overrides.append("agent.dynamics.max_epochs=80")
+    _, acfg = resolve_config("mpc-cem", "ToyPointHazard-v0", overrides=[*TINY[2:], *overrides])
+    env = envs.make("ToyPointHazard-v0")
+    agent = MPCAgent(env, acfg, seed=0)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    base = env.unwrapped
+    for _ in range(2000):  # states over the task, so that the hazard is visited
+        base._state = np.array([*rng.uniform(-1.2, 1.2, 2), *rng.uniform(-0.3, 0.3, 2)], np.float32)
+        obs, act = base._state.copy(), rng.uniform(-1, 1, 2).astype(np.float32)
+        nxt, r, _, _, info = env.step(act)
+        agent.observe(obs, act, r, info["cost"], nxt, False)
+    agent.fit()
+    assert agent.fns.cost is None  # the planner reads the model's cost head
+    agent.episodes = agent.cfg.random_episodes
+    costs = {}
+    for name, state in (("inside", [0.0, 0.0]), ("outside", [1.1, -1.0])):
+        agent.act(np.array([*state, 0.0, 0.0], np.float32))
+        costs[name] = agent.predict_step(np.zeros(2, np.float32))[1]
+    assert costs["inside"] > 0.4 and costs["outside"] < 0.1, costs
