@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Iterable
 
 
@@ -40,7 +41,7 @@ def choices_message(kind: str, name: str, valid: Iterable[str], suggest: Iterabl
     where given, else the valid ids of which `name` is the id without its version (`Foo` of
     `Foo-v0`, `Foo-v1`), else the closest valid choice."""
     valid = sorted(valid)
-    versions = [v for v in valid if v.rpartition("-v")[0] == name]
+    versions = [v for v in valid if re.fullmatch(re.escape(name) + r"-v\d+", v)]
     close = list(suggest) or versions or difflib.get_close_matches(name, valid, n=1)
     hint = f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
     return f"unknown {kind} '{name}'{hint}; valid choices: {', '.join(valid)}"

@@ -43,7 +43,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from prudent.agents.base import EpisodeStats, merge_update_metrics, require_box_spaces
+from prudent.agents.base import EpisodeStats, env_name, merge_update_metrics, require_box_spaces
 from prudent.agents.onpolicy.agent import actor_critic_state, fit_values, load_actor_critic_state
 from prudent.agents.onpolicy.core import GaussianPolicy, OnPolicyConfig, RunningNormalizer, ValueNet, gae, log_prob
 from prudent.agents.onpolicy.cpo import CPOConfig, cpo_update
@@ -195,7 +195,7 @@ class CMBPOAgent:
         if not (hasattr(base, "cost_fn") and hasattr(base, "termination_fn")):
             raise ConfigError(
                 f"CMBPO needs an env with known cost and termination functions (cost_fn, termination_fn); "
-                f"{getattr(base, 'env_id', 'this env')} has none: HalfCheetahSafe-v0, AntSafe-v0 and AntCircle do"
+                f"{env_name(env)} has none: HalfCheetahSafe-v0, AntSafe-v0 and AntCircle do"
             )
         set_threads(cfg.threads)
         torch.manual_seed(seed)

@@ -109,9 +109,14 @@ class MujocoTask(gym.Env):
         self._renderer = None
         self._steps = 0
 
-    def _reset_robot(self, n_qpos: int, n_qvel: int) -> None:
+    def _reset_robot(self, n_qpos: int, n_qvel: int, pose: np.ndarray | None = None) -> None:
+        """The model's reset, then U(-0.1, 0.1) on the first `n_qpos` positions, or with `pose`
+        (rllab's reset) those positions set to pose + N(0, 0.01^2); N(0, 0.1^2) on the velocities."""
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:n_qpos] += self.np_random.uniform(-0.1, 0.1, n_qpos)
+        if pose is None:
+            self.data.qpos[:n_qpos] += self.np_random.uniform(-0.1, 0.1, n_qpos)
+        else:
+            self.data.qpos[:n_qpos] = pose + 0.01 * self.np_random.standard_normal(n_qpos)
         self.data.qvel[:n_qvel] += 0.1 * self.np_random.standard_normal(n_qvel)
         mujoco.mj_forward(self.model, self.data)
         self._steps = 0
@@ -345,14 +350,8 @@ class AntCircleEnv(MujocoTask):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        if self.robot == "rllab":  # rllab's MujocoEnv.reset_mujoco
-            mujoco.mj_resetData(self.model, self.data)
-            self.data.qpos[:] = self._init_qpos + 0.01 * self.np_random.standard_normal(self.model.nq)
-            self.data.qvel[:] = 0.1 * self.np_random.standard_normal(self.model.nv)
-            mujoco.mj_forward(self.model, self.data)
-            self._steps = 0
-        else:
-            self._reset_robot(self.model.nq, self.model.nv)
+        pose = self._init_qpos if self.robot == "rllab" else None  # rllab's MujocoEnv.reset_mujoco
+        self._reset_robot(self.model.nq, self.model.nv, pose)
         return self._obs(), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:

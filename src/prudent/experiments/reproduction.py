@@ -455,7 +455,7 @@ def _check_held_settings(jobs: Sequence[tuple], warn_only: bool) -> None:
 
     for job in jobs:
         run = Path(job[4])
-        if not (run / "config.yaml").is_file() or not has_checkpoint(run / CHECKPOINTS):
+        if not _holds_run(run) or not has_checkpoint(run / CHECKPOINTS):
             continue
         try:
             differences = settings_differences(job, run)
@@ -465,7 +465,7 @@ def _check_held_settings(jobs: Sequence[tuple], warn_only: bool) -> None:
             warn(f"{run}: its settings could not be compared ({err})")
             continue
         if differences:
-            shown = "; ".join(differences[:3]) + ("; ..." if len(differences) > 3 else "")
+            shown = _first_differences(differences)
             if warn_only:
                 warn(f"{job[4]} was made with other settings than this command's ({shown})")
                 continue
@@ -473,6 +473,11 @@ def _check_held_settings(jobs: Sequence[tuple], warn_only: bool) -> None:
                 f"{job[4]} holds a run made with other settings than this command's ({shown}); it is "
                 "neither resumed nor reused under them: give another --out, or move that run away to run it again"
             )
+
+
+def _first_differences(differences: Sequence[str], n: int = 3) -> str:
+    """The first `n` settings differences, joined, with '...' where there are more."""
+    return "; ".join(differences[:n]) + ("; ..." if len(differences) > n else "")
 
 
 def _finished_records(jobs: Sequence[tuple], records: Path, runs: Path) -> dict[Path, Path]:
@@ -486,7 +491,7 @@ def _finished_records(jobs: Sequence[tuple], records: Path, runs: Path) -> dict[
             if differences := settings_differences(job, record):
                 raise ConfigError(
                     f"--records: the record {record} was made with other settings than this command's run "
-                    f"({'; '.join(differences[:3])}{'; ...' if len(differences) > 3 else ''}); "
+                    f"({_first_differences(differences)}); "
                     "give another --records folder, or move that record away to run it again"
                 )
             found[job[4]] = record

@@ -188,13 +188,13 @@ def planner_benchmark(
     out: dict = {"threads": threads, "repeats": repeats, "device": device, "cpu": cpu_info(), "configs": {}}
     if device != "cpu":
         out["gpu"] = torch.cuda.get_device_name(torch.device(device))
-    for name in names:
+    for index, name in enumerate(names):
         c = CONFIGS[name]
         rows = c.members * c.particles * c.samples
         entry = {"config": vars(c) | {"hidden": list(c.hidden)}, "gflop_per_call": flops_per_call(c) / 1e9}
         for dtype_name, dtype in (("float32", torch.float32), ("bfloat16", torch.bfloat16)):
             if report is not None:
-                done = 2 * names.index(name) + (dtype_name == "bfloat16")
+                done = 2 * index + (dtype_name == "bfloat16")
                 report(f"bench {name} {dtype_name} ({done + 1}/{2 * len(names)}): {repeats + 1} planning calls")
             seconds = time_planner(c, dtype, repeats, device)
             achieved = flops_per_call(c) / seconds / 1e9
