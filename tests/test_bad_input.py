@@ -194,3 +194,24 @@ def test_numbers_overrides_and_files_read_as_written(tmp_path):
     (run / "config.yaml").write_text("algo: tabular-cap\nenv: Gridworld8x8-v0\nagent: null\n")
     cfg, agent = load_run_config(run)  # an empty agent section is the algorithm's defaults
     assert cfg.algo == "tabular-cap" and agent.iterations == 30
+
+
+def test_a_saved_run_with_a_retired_key_loads_only_where_it_ran_as_the_current_code(tmp_path):
+    from prudent.config import ConfigError
+    from prudent.train.loop import load_run_config
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("algo: cpo\nenv: HalfCheetahSafe-v0\nagent:\n  normalize_cost_advantages: false\n")
+    _, agent = load_run_config(run)  # the value every agent but FOCOPS runs today: dropped
+    assert not hasattr(agent, "normalize_cost_advantages")
+    (run / "config.yaml").write_text("algo: cpo\nenv: HalfCheetahSafe-v0\nagent:\n  normalize_cost_advantages: true\n")
+    with pytest.raises(ConfigError, match=r"agent.normalize_cost_advantages is True, a setting this version cannot"):
+        load_run_config(run)
+    (run / "config.yaml").write_text(
+        "algo: focops\nenv: HalfCheetahSafe-v0\nagent:\n  normalize_cost_advantages: false\n"
+    )
+    assert load_run_config(run)[1].normalize_cost_advantages is False  # FOCOPS' own key is kept as written
+    (run / "config.yaml").write_text("algo: cpo\nenv: HalfCheetahSafe-v0\nagent:\n  normalise_advantages: true\n")
+    with pytest.raises(ConfigError, match="unknown key 'normalise_advantages'"):
+        load_run_config(run)  # a key never known stays an error

@@ -140,9 +140,35 @@ def resolve_config(
     return from_dict(TrainConfig, data, where="config"), from_dict(spec.config_cls, agent_data, where="agent")
 
 
+# Agent keys that a saved run's config.yaml may hold but the agent's config no longer has: the key,
+# the value under which the run behaves as the current code does, and where the key went.
+RETIRED_AGENT_KEYS: dict[str, tuple[Any, str]] = {
+    "normalize_cost_advantages": (False, "it is FOCOPS' key alone; the other agents never standardise cost advantages"),
+}
+
+
+def _drop_retired_keys(agent_data: dict, agent_cls: type, path: Path) -> dict:
+    """`agent_data` without the retired keys (RETIRED_AGENT_KEYS) that `agent_cls` lacks, where each
+    holds the value that the current code runs; a retired key with another value is refused."""
+    names = {f.name for f in fields(agent_cls)}
+    kept = {}
+    for key, value in agent_data.items():
+        if key in names or key not in RETIRED_AGENT_KEYS:
+            kept[key] = value
+            continue
+        same, why = RETIRED_AGENT_KEYS[key]
+        if value != same:
+            raise ConfigError(
+                f"{path}: agent.{key} is {value!r}, a setting this version cannot run ({why}; only {same!r} "
+                "runs as before)"
+            )
+    return kept
+
+
 def load_run_config(run_dir: Path, overrides: list[str] | tuple = ()) -> tuple[TrainConfig, Any]:
     """The configs of an existing run directory (its resolved config.yaml), with `overrides`
-    (KEY=VALUE, as `prudent train --set`) on top."""
+    (KEY=VALUE, as `prudent train --set`) on top. Retired agent keys holding the value the current
+    code runs (RETIRED_AGENT_KEYS) are dropped."""
     if not (run_dir / "config.yaml").is_file():
         what = "does not exist" if not run_dir.exists() else "holds no run (no config.yaml)"
         raise ConfigError(f"{run_dir} is not a run directory: it {what}")
@@ -151,7 +177,9 @@ def load_run_config(run_dir: Path, overrides: list[str] | tuple = ()) -> tuple[T
     if not isinstance(agent_data, dict):
         raise ConfigError(f"{run_dir / 'config.yaml'}: agent must be a mapping, got {type(agent_data).__name__}")
     cfg = from_dict(TrainConfig, data, where="config")
-    return cfg, from_dict(algo_spec(cfg.algo).config_cls, agent_data, where="agent")
+    agent_cls = algo_spec(cfg.algo).config_cls
+    agent_data = _drop_retired_keys(agent_data, agent_cls, run_dir / "config.yaml")
+    return cfg, from_dict(agent_cls, agent_data, where="agent")
 
 
 @dataclass
