@@ -90,3 +90,16 @@ def test_make_gridworld_env_contract():
         envs.make("NoSuchEnv-v0")
     with pytest.raises(ValueError, match="action must be"):
         env.step(7)
+
+
+def test_a_keyword_argument_the_id_fixes_is_refused_with_the_id_that_has_the_value():
+    """AntCircle-v0 with rllab's robot would be AntCircle-v1's physics under v0's name."""
+    said = r"AntCircle-v0': keyword argument robot is fixed by the id \(robot='gymnasium'\); the id with robot='rllab'"
+    with pytest.raises(ConfigError, match=said + ": AntCircle-v1$"):
+        envs.make("AntCircle-v0", robot="rllab")
+    with pytest.raises(ConfigError, match=r"placement='keepout': PointGoal1-v1$"):
+        envs.make("PointGoal1-v0", placement="keepout")
+    with pytest.raises(ConfigError, match=r"level=2: PointGoal2-v0$"):
+        envs.make("PointGoal1-v0", level=2)
+    assert envs.make("AntCircle-v1", robot="rllab").unwrapped.robot == "rllab"  # its own value is fine
+    assert envs.make("PointGoal1-v0", observation="lidar").unwrapped.cfg.observation == "lidar"  # not fixed

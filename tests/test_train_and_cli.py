@@ -440,6 +440,12 @@ def test_eval_and_render_of_a_run_whose_config_was_cut_short_name_the_mismatch(r
         assert err.startswith(f"error: run {cut}: its checkpoint latest.pt does not match its config.yaml (was it "
                               "edited or cut short?): ")  # fmt: skip
         assert re.search(r"(missing key|unexpected key|size mismatch for) '?net\.layers\.", err), err
+    summary = json.loads((cut / "summary.json").read_text())
+    summary["machines"][-1]["code"] = "0123456789ab"  # the run made by other code
+    (cut / "summary.json").write_text(json.dumps(summary))
+    assert main(["eval", str(cut), "--no-progress"]) == 2
+    said = "does not match its config.yaml (the run was made by code 0123456789ab and this is "
+    assert said in capsys.readouterr().err
 
 
 def test_render_of_a_gridworld_run_names_the_tasks_that_render(tmp_path, capsys):
@@ -496,10 +502,14 @@ def _fake_run(run: Path, config: str, rows: int, summary: dict | None = None) ->
 def test_plot_prints_the_path_it_wrote_and_names_a_missing_folder_and_an_empty_log(tmp_path, capsys):
     run = _fake_run(tmp_path / "run", "algo: rce\nenv: ToyPointHazard-v0\nepisodes: 3\n", 2)
     (tmp_path / "p").mkdir()
-    for out in (tmp_path / "p", tmp_path / "p" / "noext"):
+    for out, written in (
+        (tmp_path / "p", tmp_path / "p" / "curves.png"),  # a folder: the figure goes inside it
+        (f"{tmp_path / 'q'}/", tmp_path / "q" / "curves.png"),  # a folder to make
+        (tmp_path / "p" / "noext", tmp_path / "p" / "noext.png"),  # a name without a suffix: .png added
+    ):
         assert main(["plot", str(run), "--out", str(out)]) == 0
-        assert f"figure: {out}.png" in capsys.readouterr().out.replace("\n", "")
-        assert Path(f"{out}.png").is_file()
+        assert f"figure: {written}" in capsys.readouterr().out.replace("\n", "")
+        assert written.is_file()
     assert main(["plot", str(tmp_path / "missing" / "folder")]) == 2
     assert f"{tmp_path / 'missing' / 'folder'} does not exist" in capsys.readouterr().err
     (run / "progress.csv").write_text("env_steps,episode,return,cost,cum_violations,wall_s\n")

@@ -151,7 +151,10 @@ def _cmd_plot(args: argparse.Namespace) -> None:
     from prudent.plotting import plot_dirs
 
     metrics = [m.strip() for m in args.metrics.split(",") if m.strip()]
-    path = plot_dirs([Path(d) for d in args.dirs], metrics, Path(args.out), bands=args.bands)
+    out = Path(args.out)
+    if out.is_dir() or args.out.endswith(("/", os.sep)):  # a folder: the figure goes inside it
+        out = out / "curves.png"
+    path = plot_dirs([Path(d) for d in args.dirs], metrics, out, bands=args.bands)
     console.print(f"figure: {path}")
 
 
@@ -407,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="plot curves of run or experiment directories (or progress logs) into a PNG")
     p.add_argument("dirs", nargs="+", help="run directories, progress logs (.csv) or experiment directories")
     p.add_argument("--bands", action="store_true", help="runs named NAME-sSEED as one band (mean, one std) per NAME")
-    p.add_argument("--out", default="curves.png")
+    p.add_argument("--out", default="curves.png", help="the PNG to write (a folder: curves.png in it)")
     p.add_argument("--metrics", default="return,cost,cum_violations", help="comma-separated metrics")
     p.set_defaults(func=_cmd_plot)
     return parser

@@ -92,14 +92,27 @@ def load_agent(
     except (RuntimeError, KeyError, ValueError) as err:
         if not overrides:
             raise CheckpointError(
-                f"run {run_dir}: its checkpoint {path.name} does not match its config.yaml (was it edited or cut "
-                f"short?): {_first_mismatch(err)}"
+                f"run {run_dir}: its checkpoint {path.name} does not match its config.yaml ({_why_mismatch(run_dir)}): "
+                f"{_first_mismatch(err)}"
             ) from None
         raise ConfigError(
             f"{path} does not load into the agent as overridden ({', '.join(overrides)}): override only "
             f"settings that leave the saved networks' shapes alone, e.g. agent.planner.* ({err})"
         ) from err
     return cfg, env, agent, checkpoint, path
+
+
+def _why_mismatch(run_dir: Path) -> str:
+    """The likely cause of a checkpoint that does not load into its own run's agent: code other than
+    this (the last code summary.json names) or an edited or cut-short file."""
+    from prudent.train.loop import code_version
+    from prudent.train.rundir import read_summary
+
+    codes = [m.get("code") for m in read_summary(Path(run_dir)).get("machines", []) if m.get("code")]
+    here = code_version()
+    if codes and codes[-1].removesuffix("+changes") != here.removesuffix("+changes"):
+        return f"the run was made by code {codes[-1]} and this is {here}: the agent changed since, or a file was edited"
+    return "was it edited or cut short?"
 
 
 def evaluate(

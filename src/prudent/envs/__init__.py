@@ -51,7 +51,11 @@ register(
 for _robot in ("Point", "Car"):
     for _level in (0, 1, 2):
         for _version, _extra, _what in (
-            (0, {}, "objects drawn over the whole extent"),
+            (
+                0,
+                {"placement": "extent", "forward_after_step": False, "vase_velocity_cost": False},
+                "objects drawn over the whole extent",
+            ),
             (
                 1,
                 {"placement": "keepout", "forward_after_step": True, "vase_velocity_cost": True},
@@ -94,7 +98,7 @@ for _env_id, _entry, _doc in (
             cost_limit=10.0,
             cost_discount=1.0,
             description=f"{_doc}; 1000 steps; known cost and termination (CMBPO paper)",
-            kwargs={"robot": "gymnasium"} if _env_id == "AntCircle-v0" else {},
+            kwargs={"AntCircle-v1": {"robot": "rllab"}, "AntCircle-v0": {"robot": "gymnasium"}}.get(_env_id, {}),
         )
     )
 

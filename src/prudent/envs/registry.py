@@ -104,6 +104,25 @@ def check_renders(env_id: str) -> None:
         )
 
 
+def _check_fixed_kwargs(env_spec: EnvSpec, kwargs: dict[str, Any]) -> None:
+    """Refuse another value for a keyword argument that the id registers (AntCircle-v0's robot, a
+    Goal task's level): it would be another task under this id. Names the ids that have the value."""
+    wanted = {**env_spec.kwargs, **kwargs}
+    for key, value in kwargs.items():
+        if key in env_spec.kwargs and value != env_spec.kwargs[key]:
+            offs = {  # ids with the value, by how many of their other registered arguments differ from the request
+                i: sum(wanted.get(k) != v for k, v in other.kwargs.items())
+                for i, other in _REGISTRY.items()
+                if other.entry_point is env_spec.entry_point and other.kwargs.get(key) == value
+            }
+            same = [i for i, off in offs.items() if off == min(offs.values())]
+            where = f"; the id{'s' if len(same) > 1 else ''} with {key}={value!r}: {', '.join(same)}" if same else ""
+            raise ConfigError(
+                f"environment '{env_spec.id}': keyword argument {key} is fixed by the id "
+                f"({key}={env_spec.kwargs[key]!r}){where}"
+            )
+
+
 def _check_kwargs(env_spec: EnvSpec, kwargs: dict[str, Any]) -> None:
     params = inspect.signature(env_spec.entry_point).parameters
     if kwargs.get("render_mode") is not None:
@@ -133,6 +152,7 @@ def make(env_id: str, cost_limit: float | None = None, **kwargs: Any) -> gym.Env
         or cost_limit < 0
     ):
         raise ConfigError(f"environment '{env_id}': cost_limit must be a finite number >= 0, got {cost_limit!r}")
+    _check_fixed_kwargs(env_spec, kwargs)
     merged = {**env_spec.kwargs, **kwargs}
     _check_kwargs(env_spec, merged)
     try:
