@@ -1,0 +1,92 @@
+algo: mpc-cem
+env: CarGoal1-v0
+seed: 2
+episodes: 134
+max_env_steps: 0
+checkpoint_every: 5
+tensorboard: false
+env_kwargs: {}
+agent:
+  dynamics:
+    members: 5
+    elites: 5
+    hidden:
+    - 200
+    - 200
+    - 200
+    activation: relu
+    head: deterministic
+    learn_reward: false
+    learn_cost: false
+    subset: random
+    subset_fraction: 0.8
+    lr: 0.001
+    weight_decay: 5.0e-05
+    batch_size: 256
+    max_epochs: 5
+    holdout_ratio: 0.1
+    max_holdout: 5000
+    patience: 5
+    improvement: 0.01
+    min_logvar: -10.0
+    max_logvar: 0.5
+    fit_dtype: float32
+  planner:
+    optimizer: cem
+    samples: 300
+    elites: 10
+    iterations: 5
+    horizon: 8
+    alpha: 0.1
+    epsilon: 0.000625
+    init_std: 0.5
+    output: best
+    rule: top_k
+    min_feasible: 0
+    tie_break: false
+    cost_penalty: 500.0
+    cost_threshold: null
+    dtype: auto
+    float32_recheck: false
+    recheck_draws: 1
+    recheck_z: 0.0
+    warm_iterations: 0
+    noise_beta: 0.0
+    keep_elites: 0.0
+    population_decay: 1.0
+    shift_elites: false
+    rollout:
+      propagation: mean
+      particles: 4
+      noise: true
+      common_noise: false
+      reward_discount: 0.98
+      cost_mode: sum
+      cost_discount: 0.98
+      cost_reduce: mean
+  reward_model: known
+  cost_model: lightgbm
+  lightgbm:
+    learning_rate: 0.3
+    max_depth: 8
+    n_estimators: 100
+    num_leaves: 12
+    min_child_samples: 20
+    safe_buffer: 50000
+    unsafe_buffer: 10000
+    max_ratio: 3.0
+    threshold: 0.5
+    distance_features: false
+    early_stop_margin: 0.0
+  random_episodes: 0
+  pretrain_episodes: 1000
+  pretrain_steps: 50
+  pretrain_epochs: 30
+  train_every: 1
+  kappa: 0.0
+  kappa_lr: 0.1
+  adaptive_kappa: false
+  kappa_rule: pi
+  kappa_setpoint_margin: 0.0
+  threads: 1
+  device: cpu
