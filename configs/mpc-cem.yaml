@@ -1,4 +1,6 @@
-# MPC-CEM (the RCE paper's baseline): CEM on return - 500 * predicted unsafe steps, ensemble-mean dynamics.
+# MPC-CEM (the RCE paper's baseline): CEM on return - 500 * predicted unsafe steps, ensemble-mean dynamics;
+# the paper gives it RCE's optimiser settings (configs/rce.yaml): the same start every decision, the best
+# plan of any iteration applied.
 agent:
   # random 50-step episodes seed the buffer, not counted (REFERENCE.md: 1,000); refit after every
   # episode (the paper's Algorithm 3; the authors' run.py refits every 10)
@@ -13,7 +15,9 @@ agent:
     iterations: 8
     horizon: 8
     epsilon: 0.000625  # the paper's 'sum of elite variances < 0.01' over H x A = 8 x 2 entries, as a mean
-    output: best
+    warm_start: false
+    init_std: 1.0  # the authors' init_var 1 on actions in [-1, 1]
+    output: best_so_far
     rule: top_k
     cost_penalty: 500.0
     rollout: {propagation: mean, reward_discount: 0.98, cost_mode: sum, cost_discount: 0.98}

@@ -53,6 +53,9 @@ def test_presets_differ_where_the_papers_do():
     assert load_yaml(CONFIG_DIR / "rce.yaml")["agent"]["cost_model"] == "lightgbm"
     assert cap.adaptive_kappa and cap.planner.rule == "constrained" and cap.dynamics.head == "gaussian"
     assert mpc_cem.planner.rollout.propagation == "mean" and mpc_cem.planner.cost_penalty == 500.0
+    for optimiser in (rce.planner, mpc_cem.planner):  # RCE's Alg. 2 and appendix, for both (the paper: the same)
+        assert (optimiser.warm_start, optimiser.init_std, optimiser.output) == (False, 1.0, "best_so_far")
+    assert (cap.planner.warm_start, cap.planner.output) == (True, "mean")  # CAP's planner warm-starts
 
 
 def changed_fields(a, b) -> dict:
@@ -72,6 +75,10 @@ def test_the_fast_rce_planner_changes_only_how_candidates_are_sampled():
         "population_decay": (1.0, 1.25),
         "shift_elites": (False, True),
         "float32_recheck": (False, True),  # a float32 rescoring of the final candidates, bfloat16 planning only
+        # as it was measured: a warm start (its shifted elites need one), std 0.5, the last iteration's best
+        "warm_start": (False, True),
+        "init_std": (1.0, 0.5),
+        "output": ("best_so_far", "best"),
     }
     assert vars(paper.dynamics) == vars(fast.dynamics) and paper.cost_model == fast.cost_model
 
@@ -427,3 +434,34 @@ def test_a_learned_cost_head_predicts_the_hazard_it_was_fitted_on():
         agent.act(np.array([*state, 0.0, 0.0], np.float32))
         costs[name] = agent.predict_step(np.zeros(2, np.float32))[1]
     assert costs["inside"] > 0.4 and costs["outside"] < 0.1, costs
+
+
+@pytest.mark.parametrize("warm_start", [True, False])
+def test_without_the_warm_start_every_decision_starts_from_the_box_centre(warm_start, monkeypatch):
+    """RCE's Algorithm 2 takes the initial distribution as its input at every decision (its
+    authors' code: mean 0 on [-1, 1]); the warm start begins from the last plan shifted instead."""
+    import prudent.agents.mpc as mpc
+
+    starts, real_cem = [], mpc.cem
+
+    def cem(objective, init_mean, *args, **kwargs):
+        starts.append(init_mean.clone())
+        return real_cem(objective, init_mean, *args, **kwargs)
+
+    monkeypatch.setattr(mpc, "cem", cem)
+    overrides = ["agent.cost_model=known", "agent.planner.elites=5", f"agent.planner.warm_start={warm_start}"]
+    _, agent, obs = agent_with_random_data("rce", 60, overrides=overrides)
+    agent.fit()
+    agent.episodes = agent.cfg.random_episodes
+    state = torch.as_tensor(obs, dtype=torch.float32)
+    first = agent.plan(state).plan
+    agent.plan(state)
+    assert torch.equal(starts[0], torch.zeros_like(starts[0]))  # the first decision of an episode: the centre
+    shifted = torch.cat([first[1:], torch.zeros_like(first[:1])])
+    assert torch.equal(starts[1], shifted if warm_start else torch.zeros_like(shifted))
+
+
+def test_options_of_the_warm_start_without_one_are_refused():
+    for option in ("agent.planner.shift_elites=true", "agent.planner.warm_iterations=2"):
+        with pytest.raises(ConfigError, match="act on the warm start: set warm_start: true"):
+            resolve_config("rce", "ToyPointHazard-v0", overrides=[option])

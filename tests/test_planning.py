@@ -385,3 +385,37 @@ def test_the_warm_start_shifts_the_plan_and_the_elites():
     assert torch.equal(warm.elites[:, :2], kept[:, 1:]) and torch.equal(warm.elites[:, 2], torch.zeros(2, 2))
     warm.reset()
     assert not warm.warm and warm.elites is None
+
+
+@pytest.mark.parametrize("threshold", [None, 0.0])
+def test_best_so_far_applies_an_earlier_iterations_best_where_the_last_iteration_is_worse(threshold):
+    """RCE's appendix: "returns the best solution that has been found so far". Here only the first
+    iteration has a good candidate (the one nearest the origin, feasible and of the highest
+    return); every later candidate scores worse and, with a threshold, is infeasible."""
+    calls = []
+
+    def objective(candidates):
+        calls.append(candidates)
+        distance = candidates.flatten(1).norm(dim=1)
+        if len(calls) == 1:
+            returns, costs = -distance, torch.where(distance == distance.min(), 0.0, 1.0)
+        else:
+            returns, costs = -distance - 10.0, torch.ones(len(candidates))
+        return returns, costs
+
+    rule = (
+        functools.partial(elites.top_k, k=10)
+        if threshold is None
+        else functools.partial(elites.constrained, k=10, threshold=threshold, min_feasible=5)
+    )
+    first = None
+    for output in ("best", "best_so_far"):
+        calls.clear()
+        result = run_cem(objective, rule, horizon=2, samples=50, iterations=4, threshold=threshold, output=output)
+        first = calls[0][calls[0].flatten(1).norm(dim=1).argmin()]
+        in_last = (calls[-1] == result.plan).all(dim=(1, 2)).any()
+        if output == "best":
+            assert bool(in_last) and not torch.equal(result.plan, first)  # the last iteration's pick
+        else:
+            assert torch.equal(result.plan, first)  # the first iteration's, never beaten
+    assert len(calls) == 4

@@ -8,6 +8,8 @@
 # final candidates are scored once more in float32 before acting (float32_recheck; no effect in
 # float32): on an AVX-512 BF16 machine that kept every plan float32 finds feasible at 300 fresh
 # states, where bfloat16 alone lost one (planner-bench.md, the same section).
+# It keeps the warm start (its shifted elites need one), the initial std of 0.5 and the last
+# iteration's best elite with which it was measured; configs/rce.yaml starts every decision afresh.
 agent:
   planner: {samples: 250, noise_beta: 2.0, keep_elites: 0.3, population_decay: 1.25, shift_elites: true,
-            float32_recheck: true}
+            float32_recheck: true, warm_start: true, init_std: 0.5, output: best}

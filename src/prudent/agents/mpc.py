@@ -60,7 +60,16 @@ class PlannerConfig:
     alpha: float = param(0.1, "smoothing: new = alpha * old + (1 - alpha) * elite statistic", ge=0, lt=1)
     epsilon: float = param(0.0, "stop once the elite variance falls under this (0: never)", ge=0)
     init_std: float = param(0.5, "initial sampling std as a fraction of the half action range", gt=0)
-    output: Literal["mean", "best"] = param("mean", "apply the final mean or the best elite")
+    warm_start: bool = param(
+        True,
+        "start each decision from the last plan shifted one step; false: from the box centre every decision "
+        "(the RCE paper's Algorithm 2 and its authors' code)",
+    )
+    output: Literal["mean", "best", "best_so_far"] = param(
+        "mean",
+        "apply the final mean, the last iteration's best elite, or the best candidate of any iteration (the RCE "
+        "paper's 'best solution found so far')",
+    )
     rule: Literal["top_k", "constrained"] = param("top_k", "elite rule (prudent.planning.elites)")
     min_feasible: int = param(
         0,
@@ -104,6 +113,11 @@ class PlannerConfig:
             raise ConfigError(f"elites ({self.elites}) must not exceed samples ({self.samples})")
         if self.min_feasible > self.samples:
             raise ConfigError(f"min_feasible ({self.min_feasible}) must not exceed samples ({self.samples})")
+        if not self.warm_start and (self.warm_iterations or self.shift_elites):
+            raise ConfigError(
+                "warm_iterations and shift_elites act on the warm start: set warm_start: true, or leave them at "
+                f"0 and false (they are {self.warm_iterations} and {self.shift_elites})"
+            )
         if self.recheck_z > 0 and self.recheck_draws < 2:
             raise ConfigError(
                 f"recheck_z ({self.recheck_z}) needs a standard error: set recheck_draws >= 2 "
@@ -298,7 +312,7 @@ class MPCAgent:
             icem = ICEM(p.noise_beta, p.keep_elites, p.population_decay, 2 * p.elites, p.shift_elites)
             result = cem(
                 objective,
-                self.warm.plan,
+                self.warm.plan if p.warm_start else self.warm.centre.expand(p.horizon, -1),
                 init_std,
                 self.lower,
                 self.upper,

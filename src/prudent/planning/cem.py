@@ -75,8 +75,9 @@ class PlanResult:
     """The outcome of one planning call.
 
     Attributes:
-        plan: (H, A) the final sampling mean (`output="mean"`) or the last iteration's best elite
-            (`output="best"`, see `pick_best`).
+        plan: (H, A) the final sampling mean (`output="mean"`), the last iteration's best elite
+            (`output="best"`, see `pick_best`) or the best candidate of any iteration
+            (`output="best_so_far"`, the RCE paper's "best solution that has been found so far").
         elite_return: mean objective return of the last iteration's elites.
         elite_cost: mean cost of the last iteration's elites.
         feasible_fraction: share of the last iteration's candidates that the rule treated as feasible
@@ -106,9 +107,29 @@ def pick_best(
     ordered best first: for MPC-CEM the best return - lambda * cost, not the best return); with
     one, the feasible elite of the highest return, or, if none is feasible, the elite of the lowest
     cost (of the highest return among equal costs). Returns (H, A)."""
-    if threshold is None:
-        return candidates[idx[0]]
-    return candidates[idx[safest_best(returns[idx], costs[idx], threshold)]]
+    return candidates[_best_index(returns, costs, idx, threshold)]
+
+
+def _best_index(returns: torch.Tensor, costs: torch.Tensor, idx: torch.Tensor, threshold: float | None) -> int:
+    """`pick_best`'s choice as an index into the candidates."""
+    return int(idx[0] if threshold is None else idx[safest_best(returns[idx], costs[idx], threshold)])
+
+
+def _best_of(
+    candidates: torch.Tensor,
+    returns: torch.Tensor,
+    costs: torch.Tensor,
+    rule: EliteRule,
+    threshold: float | None,
+    kept: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """`pick_best` among this iteration's candidates (N, H, A) and the best one kept from the
+    iterations before (`kept`: (1, H, A), (1,), (1,)); returns the winner the same way."""
+    if kept is not None:
+        candidates = torch.cat([candidates, kept[0]])
+        returns, costs = torch.cat([returns, kept[1]]), torch.cat([costs, kept[2]])
+    i = _best_index(returns, costs, rule(returns, costs), threshold)
+    return candidates[i : i + 1], returns[i : i + 1], costs[i : i + 1]
 
 
 def safest_best(returns: torch.Tensor, costs: torch.Tensor, threshold: float) -> int:
@@ -159,12 +180,16 @@ def cem(
     carried: torch.Tensor | None = None,
 ) -> PlanResult:
     """Maximise `objective` by CEM from N(init_mean, init_std^2) truncated to the bounds (see module
-    doc); `carried` (k, H, A): candidates added to the first iteration (iCEM's shifted elites)."""
-    if output not in ("mean", "best"):
-        raise ValueError(f"output must be 'mean' or 'best', got {output!r}")
+    doc); `carried` (k, H, A): candidates added to the first iteration (iCEM's shifted elites).
+    With `output="best_so_far"` each iteration's pick (`pick_best`) is made among its candidates
+    and the best pick before it, so the plan is the best candidate of any iteration by the rule's
+    order (the refit uses the iteration's own elites)."""
+    if output not in ("mean", "best", "best_so_far"):
+        raise ValueError(f"output must be 'mean', 'best' or 'best_so_far', got {output!r}")
     generator = generator or torch.Generator().manual_seed(0)
     mean, std = init_mean.clone(), init_std.clone()
     best, last_elites = mean.clone(), None
+    kept_best: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None  # best_so_far: (1, H, A), (1,), (1,)
     elite_ret = elite_cost = feasible_fraction = float("nan")
     it, evaluated, kept, n_feasible = 0, 0, carried, -1
     for it in range(1, iterations + 1):
@@ -180,6 +205,8 @@ def cem(
         evaluated += len(candidates)
         idx = rule(returns, costs)
         last_elites = candidates[idx]  # the rules order their elites best first
+        if output == "best_so_far":
+            kept_best = _best_of(candidates, returns, costs, rule, threshold, kept_best)
         kept = last_elites[: max(1, round(icem.keep_elites * len(idx)))] if icem.keep_elites else None
         mean = alpha * mean + (1 - alpha) * last_elites.mean(0)
         std = alpha * std + (1 - alpha) * last_elites.std(0, unbiased=False)
@@ -192,6 +219,8 @@ def cem(
             feasible_fraction = n_feasible / len(costs)
         if output == "best":
             best = pick_best(candidates, returns, costs, idx, threshold)
+        elif output == "best_so_far":
+            best = kept_best[0][0]
     plan = mean if output == "mean" else best
     shifted = None
     if icem.shift_elites and last_elites is not None:
