@@ -253,3 +253,26 @@ def test_predicted_std_is_the_datas_noise_in_data_units(head):
     w = model.planning_weights()
     _, std = model.predict(obs[:500].expand(2, -1, -1), act[:500].expand(2, -1, -1), w)
     np.testing.assert_allclose(std.detach().mean((0, 1)).numpy(), [0.5, 3.0], rtol=0.3)
+
+
+def test_the_authors_variance_terms_of_the_cmbpo_loss_by_hand():
+    """Eq. 10 as written, then the authors' two terms (their `_mspe_loss`): the variance term scaled
+    to `variance_loss_ratio` of the mean's MSE (one stopped factor for the batch) and a penalty on
+    the mean squared log-variance; the factor carries no gradient."""
+    mean = torch.tensor([[[1.0, 0.0]], [[0.0, 2.0]]])  # (E=2, N=1, D=2)
+    logvar = torch.tensor([[[0.0, 1.0]], [[-1.0, 0.5]]], requires_grad=True)
+    target = torch.zeros(1, 1, 2)
+    err = (mean - target) ** 2
+    var_err = (logvar.exp() - err) ** 2
+    for ratio, penalty in ((0.0, 0.0), (0.05, 0.0), (0.05, 0.05)):
+        cfg = DynamicsConfig(members=2, elites=2, hidden=(4,), head="cmbpo", variance_loss_ratio=ratio,
+                             logvar_penalty=penalty)  # fmt: skip
+        got = EnsembleDynamics(1, 1, cfg)._loss(mean, logvar, target)
+        scale = ratio * err.mean() / var_err.mean() if ratio else 1.0
+        want = err.mean((1, 2)) + scale * var_err.mean((1, 2)) + penalty * logvar.square().mean((1, 2))
+        torch.testing.assert_close(got, want.detach())
+        (grad,) = torch.autograd.grad(got.sum(), logvar)
+        want_grad = scale * 2 * (logvar.exp() - err) * logvar.exp() / 2 + penalty * 2 * logvar / 2
+        torch.testing.assert_close(grad, want_grad.detach())
+    with pytest.raises(ConfigError, match="shape the cmbpo head's loss; head is 'gaussian'"):
+        DynamicsConfig(head="gaussian", logvar_penalty=0.05)

@@ -7,7 +7,11 @@ Heads (`DynamicsConfig.head`):
 - `gaussian`: means and log-variances with soft learned bounds, trained by Gaussian NLL plus a
   small penalty on the bounds (PETS; CAP's probabilistic ensemble).
 - `cmbpo`: means and variances trained by CMBPO's Eq. (10): MSE of the mean plus the squared
-  error between the variance and the (gradient-stopped) squared error of the mean.
+  error between the variance and the (gradient-stopped) squared error of the mean. The authors'
+  code (their `_mspe_loss`) adds two terms that the paper does not write, both off by default:
+  the variance term scaled to `variance_loss_ratio` times the mean's MSE (a gradient-stopped
+  factor per batch; theirs 0.05) and `logvar_penalty` times the mean squared log-variance
+  (theirs 0.05), which holds the variances near the targets' normalised scale.
 
 Training: inputs and targets are normalised (the statistics are buffers, saved with the model);
 each member sees its own bootstrap or random subset of the training rows, shuffled independently;
@@ -55,6 +59,12 @@ class DynamicsConfig:
     max_holdout: int = param(5000, "holdout rows at most", ge=0)
     patience: int = param(5, "epochs without improvement before stopping", ge=1)
     improvement: float = param(0.01, "relative holdout improvement that counts", ge=0, lt=1)
+    variance_loss_ratio: float = param(
+        0.0, "cmbpo head: Eq. 10's variance term scaled to this times the mean's MSE (the authors' 0.05; 0: off)", ge=0
+    )
+    logvar_penalty: float = param(
+        0.0, "cmbpo head: this times the mean squared log-variance added to the loss (the authors' 0.05; 0: off)", ge=0
+    )
     min_logvar: float = param(-10.0, "initial soft lower bound of the log-variance (normalised units)")
     max_logvar: float = param(0.5, "initial soft upper bound of the log-variance")
     fit_dtype: Literal["float32", "bfloat16", "auto"] = param(
@@ -69,6 +79,10 @@ class DynamicsConfig:
     def check(self) -> None:
         if self.elites > self.members:
             raise ConfigError(f"elites ({self.elites}) must not exceed members ({self.members})")
+        if (self.variance_loss_ratio or self.logvar_penalty) and self.head != "cmbpo":
+            raise ConfigError(
+                f"variance_loss_ratio and logvar_penalty shape the cmbpo head's loss; head is {self.head!r}"
+            )
         if self.min_logvar >= self.max_logvar:
             raise ConfigError(f"min_logvar ({self.min_logvar}) must be below max_logvar ({self.max_logvar})")
 
@@ -165,7 +179,13 @@ class EnsembleDynamics(nn.Module):
         if self.cfg.head == "gaussian":
             nll = (err * torch.exp(-logvar) + logvar).mean((1, 2))
             return nll + 0.01 * (self.max_logvar.sum() - self.min_logvar.sum()) / self.target_dim
-        return err.mean((1, 2)) + ((logvar.exp() - err.detach()) ** 2).mean((1, 2))  # CMBPO Eq. (10)
+        var_err = (logvar.exp() - err.detach()) ** 2  # CMBPO Eq. (10)
+        if self.cfg.variance_loss_ratio:  # the authors' scaling, one factor for the batch (all members)
+            var_err = var_err * (self.cfg.variance_loss_ratio * err.mean() / var_err.mean().clamp_min(1e-12)).detach()
+        loss = err.mean((1, 2)) + var_err.mean((1, 2))
+        if self.cfg.logvar_penalty:
+            loss = loss + self.cfg.logvar_penalty * logvar.square().mean((1, 2))
+        return loss
 
     def _member_rows(self, n_train: int) -> torch.Tensor:
         """(E, R) indices of the training rows each member uses."""
