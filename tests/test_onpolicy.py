@@ -397,3 +397,33 @@ def test_focops_standardises_its_cost_advantages_ppo_lag_only_centres_them(algo,
     cadv = seen[0]
     assert abs(float(cadv.mean())) < 1e-4
     assert (abs(float(cadv.std()) - 1.0) < 1e-3) == standardised
+
+
+def test_critics_on_standardised_targets_learn_returns_of_a_hundred_in_table_ii_steps():
+    """CMBPO's Table II gives the critics 8 passes of 2048-sample minibatches at 3e-4 an update;
+    on returns near 150 a critic regressing the raw targets is still far off after one update,
+    one on standardised targets (the authors' output scaler) is close, and predicts in return
+    units; the cost critic of all-zero targets stays near 0."""
+    import types
+
+    from prudent.agents.onpolicy.agent import fit_values
+    from prudent.agents.onpolicy.core import OnPolicyConfig, ValueNet
+
+    gen = torch.Generator().manual_seed(0)
+    obs = torch.randn((8192, 3), generator=gen)
+    ret = 150.0 + 10.0 * torch.sin(obs[:, 0])
+    errors = {}
+    for scaling in (False, True):
+        torch.manual_seed(0)
+        cfg = OnPolicyConfig(value_hidden=(64, 64), value_lr=3e-4, value_epochs=8, value_minibatch=2048,
+                             value_target_scaling=scaling)  # fmt: skip
+        value, cost_value = ValueNet(3, cfg), ValueNet(3, cfg)
+        opt = torch.optim.Adam([*value.parameters(), *cost_value.parameters()], lr=cfg.value_lr)
+        agent = types.SimpleNamespace(cfg=cfg, value=value, cost_value=cost_value, value_opt=opt,
+                                      generator=torch.Generator().manual_seed(1))  # fmt: skip
+        fit_values(agent, obs, ret, torch.zeros(len(obs)))
+        with torch.no_grad():
+            errors[scaling] = float((value(obs) - ret).abs().mean())
+            assert float(cost_value(obs).abs().max()) < 1.0  # no blow-up where the targets have no spread
+        assert ("target_mean" in value.state_dict()) is scaling  # kept with the critic, only when used
+    assert errors[False] > 100 and errors[True] < 5, errors

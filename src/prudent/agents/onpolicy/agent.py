@@ -57,15 +57,17 @@ def load_actor_critic_state(agent: Any, state: dict[str, Any]) -> None:
 def fit_values(agent, obs: torch.Tensor, ret: torch.Tensor, cret: torch.Tensor) -> dict[str, float]:
     """Regress `agent.value` on the return targets and `agent.cost_value` on the cost targets (B,)
     for `cfg.value_epochs` passes of shuffled `cfg.value_minibatch`-sample minibatches, with the
-    agent's `value_opt` and `generator`. Returns the mean loss."""
+    agent's `value_opt` and `generator` (with `value_target_scaling`, on standardised targets: the
+    loss is then in those units). Returns the mean loss."""
     B, mb = len(obs), agent.cfg.value_minibatch
+    ret, cret = agent.value.fit_scale(ret), agent.cost_value.fit_scale(cret)
     total = 0.0
     for _ in range(agent.cfg.value_epochs):
         perm = torch.randperm(B, generator=agent.generator)
         for start in range(0, B, mb):
             idx = perm[start : start + mb]
-            loss = (agent.value(obs[idx]) - ret[idx]).square().mean()
-            loss = loss + (agent.cost_value(obs[idx]) - cret[idx]).square().mean()
+            loss = (agent.value.scaled(obs[idx]) - ret[idx]).square().mean()
+            loss = loss + (agent.cost_value.scaled(obs[idx]) - cret[idx]).square().mean()
             agent.value_opt.zero_grad()
             loss.backward()
             agent.value_opt.step()

@@ -39,6 +39,11 @@ class OnPolicyConfig:
     value_lr: float = param(1e-3, "Adam learning rate of the value networks", gt=0)
     value_epochs: int = param(10, "passes over the batch per value update", ge=1)
     value_minibatch: int = param(64, "samples per value gradient step", ge=1)
+    value_target_scaling: bool = param(
+        False,
+        "the critics regress standardised targets (each update's mean and std, kept with the critic) and predict "
+        "in return units (the CMBPO authors' output scaler)",
+    )
     normalize_obs: bool = param(True, "running mean/std observation normalisation (saved with the policy)")
     normalize_advantages: bool = param(True, "standardise reward advantages (cost advantages are centred)")
     threads: int = param(1, "torch intra-op threads (0: torch's own default); docs/results/threads.md", ge=0)
@@ -180,14 +185,35 @@ def entropy(dist: Distribution) -> torch.Tensor:
 
 
 class ValueNet(nn.Module):
-    """V(s) on normalised observations: (B, O) -> (B,)."""
+    """V(s) on normalised observations: (B, O) -> (B,). With `value_target_scaling` the network
+    predicts standardised values, `scaled(obs)`, and V = mean + std * scaled, the target statistics
+    set by `fit_scale` before each fit (buffers, saved with the critic)."""
 
     def __init__(self, obs_dim: int, cfg: OnPolicyConfig) -> None:
         super().__init__()
         self.net = mlp([obs_dim, *cfg.value_hidden, 1], cfg.activation)
+        self.scaling = cfg.value_target_scaling
+        if self.scaling:
+            self.register_buffer("target_mean", torch.zeros(()))
+            self.register_buffer("target_std", torch.ones(()))
+
+    def scaled(self, obs: torch.Tensor) -> torch.Tensor:
+        """The network's output (B,): V itself, or V standardised with `value_target_scaling`."""
+        return self.net(obs).squeeze(-1)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs).squeeze(-1)
+        out = self.scaled(obs)
+        return self.target_mean + self.target_std * out if self.scaling else out
+
+    def fit_scale(self, targets: torch.Tensor) -> torch.Tensor:
+        """Set the target statistics from `targets` (B,) (a std under 1e-12 counts as 1, as the
+        authors' scaler); returns the targets in the network's units."""
+        if not self.scaling:
+            return targets
+        std = targets.std(unbiased=False)
+        self.target_mean.copy_(targets.mean())
+        self.target_std.copy_(torch.where(std < 1e-12, torch.ones_like(std), std))
+        return (targets - self.target_mean) / self.target_std
 
 
 class RunningNormalizer:
