@@ -8,7 +8,8 @@ agent:
   pretrain_steps: 50
   random_episodes: 0
   train_every: 1
-  dynamics: {head: deterministic, members: 4, elites: 4, hidden: [1024, 1024, 1024], activation: relu, subset: random, subset_fraction: 0.8, max_epochs: 70}
+  # the members regress the next state (the paper's loss ||s' - f(s, a)||; the authors' code: y = obs_next)
+  dynamics: {head: deterministic, target: next_state, members: 4, elites: 4, hidden: [1024, 1024, 1024], activation: relu, subset: random, subset_fraction: 0.8, max_epochs: 70}
   planner:
     samples: 500
     elites: 12

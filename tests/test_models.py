@@ -276,3 +276,26 @@ def test_the_authors_variance_terms_of_the_cmbpo_loss_by_hand():
         torch.testing.assert_close(grad, want_grad.detach())
     with pytest.raises(ConfigError, match="shape the cmbpo head's loss; head is 'gaussian'"):
         DynamicsConfig(head="gaussian", logvar_penalty=0.05)
+
+
+def test_next_state_targets_regress_the_next_state_and_predict_the_change():
+    """The RCE paper's loss ||s' - f(s, a)||: the members regress s' itself (their normalised
+    targets have the next states' spread), and `predict` still returns the change s' - s."""
+    gen = torch.Generator().manual_seed(0)
+    obs, act = torch.rand((800, 1), generator=gen) * 20 - 10, torch.rand((800, 1), generator=gen) * 2 - 1
+    nxt = obs + 0.1 * act
+    for target in ("delta", "next_state"):
+        cfg = DynamicsConfig(members=2, elites=2, hidden=(32, 32), head="deterministic", target=target,
+                             max_epochs=60, lr=3e-3, batch_size=64)  # fmt: skip
+        model = EnsembleDynamics(1, 1, cfg, seed=0)
+        model.fit(obs, act, nxt)
+        spread = float(model.target_norm.std[0])
+        assert abs(spread - (0.058 if target == "delta" else 5.8)) / spread < 0.1  # delta ~ 0.1 U(-1, 1)
+        with torch.no_grad():
+            change, _ = model.predict(obs[:50].expand(2, -1, -1), act[:50].expand(2, -1, -1))
+        err = float((change.mean(0) - 0.1 * act[:50]).abs().mean())
+        assert err < (0.01 if target == "delta" else 0.3), (target, err)  # a change, not a next state
+    with pytest.raises(ConfigError, match="dynamics.target must be 'delta'"):
+        from prudent.agents.cmbpo import CMBPOConfig
+
+        CMBPOConfig(dynamics=DynamicsConfig(head="cmbpo", learn_reward=True, target="next_state"))

@@ -126,6 +126,8 @@ class CMBPOConfig(CPOConfig):
             raise ConfigError(
                 "CMBPO's ensemble predicts the reward (dynamics.learn_reward) with variances (cmbpo head)"
             )
+        if self.dynamics.target != "delta":
+            raise ConfigError("CMBPO's ensemble predicts the state change (Eq. 10): dynamics.target must be 'delta'")
 
 
 def boltzmann_weights(kl: np.ndarray, temperature: float) -> np.ndarray:

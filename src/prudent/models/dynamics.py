@@ -47,6 +47,9 @@ class DynamicsConfig:
     hidden: tuple[int, ...] = param((200, 200, 200, 200), "hidden layer widths of each member", ge=1)
     activation: Literal["silu", "relu", "tanh"] = param("silu", "hidden activation")
     head: Literal["deterministic", "gaussian", "cmbpo"] = param("gaussian", "output head and loss (module doc)")
+    target: Literal["delta", "next_state"] = param(
+        "delta", "what the members regress: the state change (PETS) or the next state (the RCE paper's loss, its code)"
+    )
     learn_reward: bool = param(False, "also predict the reward")
     learn_cost: bool = param(False, "also predict the cost")
     subset: Literal["bootstrap", "random", "all"] = param("bootstrap", "rows each member trains on")
@@ -88,7 +91,8 @@ class DynamicsConfig:
 
 
 class EnsembleDynamics(nn.Module):
-    """s' = s + delta(s, a) for each of E members; optional reward and cost outputs."""
+    """s' = s + delta(s, a) for each of E members; optional reward and cost outputs. With
+    `target="next_state"` the members regress s' itself, and `predict` still returns the change."""
 
     def __init__(self, obs_dim: int, act_dim: int, cfg: DynamicsConfig, seed: int = 0) -> None:
         super().__init__()
@@ -135,6 +139,8 @@ class EnsembleDynamics(nn.Module):
         mean, logvar = self.forward_normalized(obs, act, weights)
         mean = self.target_norm.denormalize(mean)
         std = torch.zeros_like(mean) if logvar is None else self.target_norm.denormalize_scale((0.5 * logvar).exp())
+        if self.cfg.target == "next_state":  # the change, as with delta targets
+            mean = torch.cat([mean[..., : self.obs_dim] - obs.to(mean.dtype), mean[..., self.obs_dim :]], dim=-1)
         return mean, std
 
     def check_finite(self, when: str) -> None:
@@ -210,7 +216,7 @@ class EnsembleDynamics(nn.Module):
             if t is not None and not torch.isfinite(t).all():
                 rows = torch.nonzero(~torch.isfinite(t).reshape(len(t), -1).all(1)).flatten().tolist()
                 raise NonFiniteError(f"dynamics fit: training data '{name}' is not finite in rows {rows[:8]}")
-        parts = [next_obs - obs]
+        parts = [next_obs - obs if self.cfg.target == "delta" else next_obs]
         for name, learn, values in (("reward", self.cfg.learn_reward, reward), ("cost", self.cfg.learn_cost, cost)):
             if learn:
                 if values is None:
