@@ -17,3 +17,4 @@ agent:
     cost_penalty: 500.0
     rollout: {propagation: mean, reward_discount: 0.98, cost_mode: sum, cost_discount: 0.98}
   cost_model: lightgbm
+  lightgbm: {safe_sample: newest}  # a fit's safe samples: the newest (the authors' x0[-num0:])

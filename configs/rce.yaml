@@ -27,3 +27,4 @@ agent:
     cost_threshold: 0.0
     rollout: {propagation: ts, particles: 1, reward_discount: 0.98, cost_mode: sum, cost_discount: 0.4, cost_reduce: max}
   cost_model: lightgbm
+  lightgbm: {safe_sample: newest}  # a fit's safe samples: the newest (the authors' x0[-num0:])

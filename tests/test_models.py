@@ -299,3 +299,18 @@ def test_next_state_targets_regress_the_next_state_and_predict_the_change():
         from prudent.agents.cmbpo import CMBPOConfig
 
         CMBPOConfig(dynamics=DynamicsConfig(head="cmbpo", learn_reward=True, target="next_state"))
+
+
+def test_a_fit_takes_the_newest_safe_samples_or_random_ones():
+    """At most max_ratio safe samples per unsafe one: with safe_sample=newest the latest stored
+    (the RCE authors' x0[-num0:]), otherwise a random draw of them."""
+    safe = np.arange(40, dtype=np.float32).reshape(20, 2)  # row i holds 2i, 2i + 1: its age
+    unsafe = np.full((3, 2), -1.0, np.float32)
+    for rule in ("newest", "random"):
+        clf = LightGBMCost(LightGBMCostConfig(max_ratio=2.0, safe_sample=rule), seed=0)
+        clf.add(safe, np.zeros(20))
+        clf.add(unsafe, np.ones(3))
+        x, y = clf.training_set()
+        assert y.tolist() == [0.0] * 6 + [1.0] * 3 and (x[6:] == -1).all()
+        rows = sorted(int(r) for r in x[:6, 0] // 2)
+        assert (rows == list(range(14, 20))) is (rule == "newest"), rows

@@ -11,6 +11,7 @@ it when no cost model is given.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import torch
@@ -44,6 +45,9 @@ class LightGBMCostConfig:
     safe_buffer: int = param(50_000, "safe samples kept (FIFO)", ge=1)
     unsafe_buffer: int = param(10_000, "unsafe samples kept (FIFO)", ge=1)
     max_ratio: float = param(3.0, "safe samples per unsafe sample in a fit, at most", gt=0)
+    safe_sample: Literal["random", "newest"] = param(
+        "random", "which safe samples a fit takes, where it takes fewer than it keeps (the RCE authors': the newest)"
+    )
     threshold: float = param(0.5, "p(unsafe) above which a state is predicted unsafe", gt=0, lt=1)
     distance_features: bool = param(
         False, "append the distance of each egocentric xy point of the observation (env.egocentric_points)"
@@ -97,10 +101,14 @@ class LightGBMCost:
             setattr(self, name, buf[-cap:])
 
     def training_set(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every unsafe sample and at most max_ratio times as many random safe ones: x (M, O), y (M,)."""
+        """Every unsafe sample and at most max_ratio times as many safe ones, drawn at random or the
+        newest (`safe_sample`): x (M, O), y (M,)."""
         safe, unsafe = self.safe, self.unsafe
         n_safe = min(len(safe), int(self.cfg.max_ratio * len(unsafe)))
-        pick = self.rng.choice(len(safe), n_safe, replace=False)
+        if self.cfg.safe_sample == "newest":
+            pick = np.arange(len(safe) - n_safe, len(safe))
+        else:
+            pick = self.rng.choice(len(safe), n_safe, replace=False)
         x = np.concatenate([safe[pick], unsafe])
         y = np.concatenate([np.zeros(n_safe), np.ones(len(unsafe))])
         return x, y
