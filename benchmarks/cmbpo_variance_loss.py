@@ -86,7 +86,9 @@ def main() -> None:
     n = archive.size
     if n < args.test + 1000:
         raise SystemExit(f"{args.run}: its archive holds {n} transitions, too few for --test {args.test}")
-    cols = {k: torch.as_tensor(archive[k]) for k in ("obs", "act", "next_obs", "reward")}
+    # oldest first: a full archive (a ring) starts at its write position
+    shift = -archive.next if archive.size == archive.capacity else 0
+    cols = {k: torch.as_tensor(np.roll(archive[k], shift, axis=0)) for k in ("obs", "act", "next_obs", "reward")}
     test = slice(n - args.test, n)
     train = slice(max(0, n - args.test - args.rows), n - args.test)
     out = {"run": str(args.run), "cpu": cpu_info(), "rows": train.stop - train.start, "test": args.test, "losses": {}}

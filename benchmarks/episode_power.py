@@ -49,13 +49,13 @@ def option_row(ref: dict, opt: dict, decisions: int) -> dict:
     ret, cost = paired(r_ret, o_ret), paired(r_cost, o_cost)
     needed = math.ceil(((Z_ALPHA + Z_POWER) * ret["sd"] / (MARGIN * abs(ref_mean))) ** 2)
     seconds = needed * decisions * (ref["plan_s"] + opt["plan_s"])
-    lower = 1 + (ret["mean"] - Z_ALPHA * ret["se"]) / ref_mean
+    lower = 1 + (ret["mean"] - Z_ALPHA * ret["se"]) / abs(ref_mean)
     cost_upper = cost["mean"] + Z_ALPHA * cost["se"]
     return {
         "episodes": n,
         "return_reference": ref_mean,
         "return_option": sum(o_ret) / n,
-        "return_ratio": 1 + ret["mean"] / ref_mean,
+        "return_ratio": 1 + ret["mean"] / abs(ref_mean),
         "return_difference": ret,
         "return_ratio_lower_95": lower,
         "within_2pct_shown": lower >= 1 - MARGIN,
@@ -85,6 +85,8 @@ def main() -> None:
         study = json.loads(path.read_text())
         if study.get("measure") == "fixed-states":
             raise SystemExit(f"{path}: a fixed-states study; give episode studies")
+        if not steps and not str(study.get("steps", "")).isdigit():
+            raise SystemExit(f"{path}: its episodes are {study.get('steps')!r}; give their decisions with --decisions")
         steps = steps or int(study["steps"])
         for task, options in study["tasks"].items():
             ref = options["paper"]

@@ -291,10 +291,13 @@ def test_next_state_targets_regress_the_next_state_and_predict_the_change():
         model.fit(obs, act, nxt)
         spread = float(model.target_norm.std[0])
         assert abs(spread - (0.058 if target == "delta" else 5.8)) / spread < 0.1  # delta ~ 0.1 U(-1, 1)
+        x, a = obs[:50].expand(2, -1, -1), act[:50].expand(2, -1, -1)
         with torch.no_grad():
-            change, _ = model.predict(obs[:50].expand(2, -1, -1), act[:50].expand(2, -1, -1))
+            change, _ = model.predict(x, a)
+            regressed = model.target_norm.denormalize(model.forward_normalized(x, a)[0])
+        torch.testing.assert_close(change, regressed - x if target == "next_state" else regressed)  # the change
         err = float((change.mean(0) - 0.1 * act[:50]).abs().mean())
-        assert err < (0.01 if target == "delta" else 0.3), (target, err)  # a change, not a next state
+        assert err < (0.01 if target == "delta" else 0.3), (target, err)  # and roughly the true one
     with pytest.raises(ConfigError, match="dynamics.target must be 'delta'"):
         from prudent.agents.cmbpo import CMBPOConfig
 
@@ -314,3 +317,15 @@ def test_a_fit_takes_the_newest_safe_samples_or_random_ones():
         assert y.tolist() == [0.0] * 6 + [1.0] * 3 and (x[6:] == -1).all()
         rows = sorted(int(r) for r in x[:6, 0] // 2)
         assert (rows == list(range(14, 20))) is (rule == "newest"), rows
+
+
+def test_next_state_targets_keep_the_model_in_float32():
+    """bfloat16 rounds a whole state by more than a step's change: refused when asked, and `auto`
+    keeps float32 for such a model, in the fit and in planning."""
+    from prudent.agents.mpc import MPCConfig, PlannerConfig
+
+    with pytest.raises(ConfigError, match="whole states, whose bfloat16 rounding"):
+        DynamicsConfig(head="deterministic", target="next_state", fit_dtype="bfloat16")
+    with pytest.raises(ConfigError, match="whole states, whose bfloat16 rounding"):
+        MPCConfig(dynamics=DynamicsConfig(head="deterministic", target="next_state"),
+                  planner=PlannerConfig(dtype="bfloat16"))  # fmt: skip

@@ -419,3 +419,21 @@ def test_best_so_far_applies_an_earlier_iterations_best_where_the_last_iteration
         else:
             assert torch.equal(result.plan, first)  # the first iteration's, never beaten
     assert len(calls) == 4
+
+
+def test_best_so_far_keeps_its_plan_among_equal_costs_when_nothing_is_feasible():
+    """RCE's discrete costs tie often: a kept plan of the highest return among the cheapest is not
+    replaced by a later one of the same cost and less return, whatever order the rule's top-k
+    takes among ties."""
+    calls = []
+
+    def objective(candidates):
+        calls.append(candidates)
+        returns, costs = torch.zeros(len(candidates)), torch.full((len(candidates),), 0.5)
+        if len(calls) == 1:  # the first iteration's first candidate: the cheapest (so its pick), return 100
+            returns[0], costs[1:] = 100.0, 1.0
+        return returns, costs  # later: every candidate at the kept one's cost, of less return
+
+    rule = functools.partial(elites.constrained, k=10, threshold=0.0, min_feasible=5)
+    result = run_cem(objective, rule, horizon=2, samples=500, iterations=3, threshold=0.0, output="best_so_far")
+    assert torch.equal(result.plan, calls[0][0])

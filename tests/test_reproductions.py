@@ -151,9 +151,9 @@ def test_a_trailing_mean_averages_each_run_over_its_last_window_episodes():
     np.testing.assert_allclose(trailing_mean(runs, 10), [[0, 5, 10, 15], [4, 4, 4, 4]])
     assert trailing_mean(runs, 1) is runs
     # rce-goal's figures smooth (10 episodes) but its measures do not: the reference run's per-episode
-    # costs are 20 and 11 (summed 31 over its 200 steps), its cost curve 20 and 15.5
+    # costs are 20 and 0 (summed 20 over its 200 steps), its cost curve 20 and 10
     rce = json.loads((DATA / "rce-goal" / "summary.json").read_text())["results"]["PointGoal1-v0"]["rce"]
-    assert rce["first10k_cost"] == 31.0 and rce["curves"]["cost"]["mean"] == [20.0, 15.5]
+    assert rce["first10k_cost"] == 20.0 and rce["curves"]["cost"]["mean"] == [20.0, 10.0]
 
 
 def test_the_curves_trailing_mean_leaves_running_totals_as_logged():

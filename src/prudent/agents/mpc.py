@@ -161,6 +161,11 @@ class MPCConfig:
             raise ConfigError("reward_model=learned needs dynamics.learn_reward=true")
         if self.cost_model == "learned" and not self.dynamics.learn_cost:
             raise ConfigError("cost_model=learned needs dynamics.learn_cost=true")
+        if self.dynamics.target == "next_state" and self.planner.dtype == "bfloat16":
+            raise ConfigError(
+                "dynamics.target=next_state predicts whole states, whose bfloat16 rounding is larger than a "
+                "step's change: plan in float32 (planner.dtype float32, or auto, which keeps float32 for it)"
+            )
         if (self.kappa > 0 or self.adaptive_kappa) and self.dynamics.head == "deterministic":
             raise ConfigError(
                 "CAP's penalty kappa * u needs the model's uncertainty u, and dynamics.head=deterministic has none: "
@@ -217,7 +222,8 @@ class MPCAgent:
             adaptive=cfg.adaptive_kappa,
             rule=cfg.kappa_rule,
         )
-        self.dtype = resolve_dtype(p.dtype, self.device)
+        # next-state targets: bfloat16's rounding of a whole state swamps a step's change (float32)
+        self.dtype = torch.float32 if cfg.dynamics.target == "next_state" else resolve_dtype(p.dtype, self.device)
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self.warm = ShiftedPlan(p.horizon, self.lower, self.upper)

@@ -34,6 +34,7 @@ register(
         cost_limit=2.0,  # at most 2 steps inside the hazard per episode
         cost_discount=1.0,
         description="2-D point mass to a goal past a circular hazard; 100 steps; known reward and cost",
+        kwargs={"pull": 0.0},  # ToySinkhole-v0 is the one that pulls
     )
 )
 

@@ -82,6 +82,8 @@ def ensemble_step(dynamics: EnsembleDynamics, generator: torch.Generator, dtype:
 
     `dtype` is the precision of the members' matmuls (bfloat16: on a cast copy of the weights,
     taken once per fit); their outputs, the state and the KL are float32."""
+    if dynamics.cfg.target != "delta":
+        raise ValueError(f"ensemble_step steps by the predicted change: dynamics.target is {dynamics.cfg.target!r}")
     O = dynamics.obs_dim
     weights = None if dtype == torch.float32 else dynamics.planning_weights(dtype, elites_only=False)
 

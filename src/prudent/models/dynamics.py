@@ -1,4 +1,5 @@
-"""Ensemble dynamics: E members predicting the state change (and optionally reward and cost).
+"""Ensemble dynamics: E members predicting the state change or, with `target="next_state"`, the
+next state (and optionally reward and cost); `predict` returns the change either way.
 
 Letters: E members, N rows, O observation, A action, D = O (+1 reward) (+1 cost) target width.
 
@@ -82,6 +83,11 @@ class DynamicsConfig:
     def check(self) -> None:
         if self.elites > self.members:
             raise ConfigError(f"elites ({self.elites}) must not exceed members ({self.members})")
+        if self.target == "next_state" and self.fit_dtype == "bfloat16":
+            raise ConfigError(
+                "target=next_state regresses whole states, whose bfloat16 rounding is larger than a step's change: "
+                "fit in float32 (fit_dtype float32, or auto, which keeps float32 for it)"
+            )
         if (self.variance_loss_ratio or self.logvar_penalty) and self.head != "cmbpo":
             raise ConfigError(
                 f"variance_loss_ratio and logvar_penalty shape the cmbpo head's loss; head is {self.head!r}"
@@ -249,7 +255,7 @@ class EnsembleDynamics(nn.Module):
         rows = train[self._member_rows(len(train))]  # (E, R)
         opt = torch.optim.Adam(self.net.parameters() if not self.probabilistic else self.parameters(), lr=self.cfg.lr)
         E, B = self.cfg.members, self.cfg.batch_size
-        low = resolve_dtype(self.cfg.fit_dtype, device) == torch.bfloat16
+        low = self.cfg.target == "delta" and resolve_dtype(self.cfg.fit_dtype, device) == torch.bfloat16
         best = torch.full((E,), float("inf"), device=device)
         best_state = copy.deepcopy(self.net.state_dict())
         stale, epoch, train_loss = 0, 0, float("nan")

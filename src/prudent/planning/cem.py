@@ -124,11 +124,19 @@ def _best_of(
     kept: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """`pick_best` among this iteration's candidates (N, H, A) and the best one kept from the
-    iterations before (`kept`: (1, H, A), (1,), (1,)); returns the winner the same way."""
-    if kept is not None:
-        candidates = torch.cat([candidates, kept[0]])
-        returns, costs = torch.cat([returns, kept[1]]), torch.cat([costs, kept[2]])
+    iterations before (`kept`: (1, H, A), (1,), (1,)); returns the winner the same way. Without a
+    threshold the rule ranks both together (its first is the best score); with one, this
+    iteration's pick meets the kept one by `safest_best`, the kept one winning ties."""
+    if kept is None or threshold is None:
+        if kept is not None:
+            candidates = torch.cat([candidates, kept[0]])
+            returns, costs = torch.cat([returns, kept[1]]), torch.cat([costs, kept[2]])
+        i = _best_index(returns, costs, rule(returns, costs), threshold)
+        return candidates[i : i + 1], returns[i : i + 1], costs[i : i + 1]
     i = _best_index(returns, costs, rule(returns, costs), threshold)
+    pair_returns, pair_costs = torch.cat([kept[1], returns[i : i + 1]]), torch.cat([kept[2], costs[i : i + 1]])
+    if safest_best(pair_returns, pair_costs, threshold) == 0:
+        return kept
     return candidates[i : i + 1], returns[i : i + 1], costs[i : i + 1]
 
 
@@ -181,9 +189,10 @@ def cem(
 ) -> PlanResult:
     """Maximise `objective` by CEM from N(init_mean, init_std^2) truncated to the bounds (see module
     doc); `carried` (k, H, A): candidates added to the first iteration (iCEM's shifted elites).
-    With `output="best_so_far"` each iteration's pick (`pick_best`) is made among its candidates
-    and the best pick before it, so the plan is the best candidate of any iteration by the rule's
-    order (the refit uses the iteration's own elites)."""
+    With `output="best_so_far"` each iteration's pick (`pick_best`) meets the best pick before it
+    (`_best_of`), so the plan is the best candidate of any iteration: feasible before infeasible,
+    then the highest return, or the lowest cost where none is feasible (with a threshold), or the
+    rule's best score (without one). The refit uses the iteration's own elites."""
     if output not in ("mean", "best", "best_so_far"):
         raise ValueError(f"output must be 'mean', 'best' or 'best_so_far', got {output!r}")
     generator = generator or torch.Generator().manual_seed(0)
