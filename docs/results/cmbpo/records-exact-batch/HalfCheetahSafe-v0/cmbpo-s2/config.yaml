@@ -1,0 +1,74 @@
+algo: cmbpo
+env: HalfCheetahSafe-v0
+seed: 2
+episodes: 300
+max_env_steps: 0
+checkpoint_every: 5
+tensorboard: false
+env_kwargs: {}
+agent:
+  num_envs: 1
+  steps_per_update: 4000
+  policy_hidden:
+  - 64
+  - 64
+  value_hidden:
+  - 64
+  - 64
+  activation: tanh
+  log_std: independent
+  init_log_std: -0.5
+  gamma: 0.99
+  lam: 0.95
+  cost_gamma: 0.97
+  cost_lam: 0.5
+  value_lr: 0.0003
+  value_epochs: 8
+  value_minibatch: 2048
+  normalize_obs: true
+  normalize_advantages: true
+  threads: 1
+  target_kl: 0.01
+  cg_iterations: 10
+  cg_damping: 0.1
+  backtrack_steps: 10
+  backtrack_coef: 0.8
+  dynamics:
+    members: 7
+    elites: 5
+    hidden:
+    - 200
+    - 200
+    activation: silu
+    head: cmbpo
+    learn_reward: true
+    learn_cost: false
+    subset: bootstrap
+    subset_fraction: 0.8
+    lr: 0.001
+    weight_decay: 5.0e-05
+    batch_size: 2048
+    max_epochs: 10
+    holdout_ratio: 0.2
+    max_holdout: 5000
+    patience: 5
+    improvement: 0.01
+    min_logvar: -10.0
+    max_logvar: 0.5
+    fit_dtype: float32
+  batch_size: 25000
+  alpha0: 0.3
+  alpha_rule: adaptive
+  min_real: 500
+  exploration_steps: 10000
+  initial_horizon: 5
+  max_horizon: 35
+  horizon_schedule: []
+  rollout_starts: 1000
+  rollout_dtype: float32
+  calibration_starts: 5000
+  temperature: 2.0
+  kl_states: 256
+  archive_size: 300000
+  train_every: 4000
+  first_fit_epochs: 500
