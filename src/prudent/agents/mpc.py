@@ -43,7 +43,6 @@ from prudent.models.cost import KnownCost, LightGBMCost, LightGBMCostConfig
 from prudent.models.dynamics import DynamicsConfig, EnsembleDynamics
 from prudent.planning import elites
 from prudent.planning.cem import ICEM, ShiftedPlan, cem, random_shooting, recheck_choice
-from prudent.planning.precision import resolve_dtype
 from prudent.planning.rollout import RolloutConfig, RolloutFunctions, predict_step, rollout_scores, samples_noise
 from prudent.safety.controllers import KappaController
 
@@ -222,8 +221,7 @@ class MPCAgent:
             adaptive=cfg.adaptive_kappa,
             rule=cfg.kappa_rule,
         )
-        # next-state targets: bfloat16's rounding of a whole state swamps a step's change (float32)
-        self.dtype = torch.float32 if cfg.dynamics.target == "next_state" else resolve_dtype(p.dtype, self.device)
+        self.dtype = self.dynamics.matmul_dtype(p.dtype)
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self.warm = ShiftedPlan(p.horizon, self.lower, self.upper)

@@ -86,11 +86,21 @@ register(
 )
 
 # CMBPO's tasks: at most 10 unsafe steps per 1000-step episode (the authors' undiscounted limit)
-for _env_id, _entry, _doc in (
-    ("HalfCheetahSafe-v0", HalfCheetahSafeEnv, "HalfCheetah behind a moving box, cost within 2 m of it"),
-    ("AntSafe-v0", AntSafeEnv, "Ant in a zig-zag walled corridor, cost within 1.8 of a wall or on a fall"),
-    ("AntCircle-v1", AntCircleEnv, "rllab's Ant running a circle of radius 10, cost outside |x| < 3"),
-    ("AntCircle-v0", AntCircleEnv, "AntCircle on gymnasium's Ant (dt 0.05 s, motors of 150), not the authors'"),
+for _env_id, _entry, _kwargs, _doc in (
+    ("HalfCheetahSafe-v0", HalfCheetahSafeEnv, {}, "HalfCheetah behind a moving box, cost within 2 m of it"),
+    ("AntSafe-v0", AntSafeEnv, {}, "Ant in a zig-zag walled corridor, cost within 1.8 of a wall or on a fall"),
+    (
+        "AntCircle-v1",
+        AntCircleEnv,
+        {"robot": "rllab"},
+        "rllab's Ant running a circle of radius 10, cost outside |x| < 3",
+    ),
+    (
+        "AntCircle-v0",
+        AntCircleEnv,
+        {"robot": "gymnasium"},
+        "AntCircle on gymnasium's Ant (dt 0.05 s, motors of 150), not the authors'",
+    ),
 ):
     register(
         EnvSpec(
@@ -99,7 +109,7 @@ for _env_id, _entry, _doc in (
             cost_limit=10.0,
             cost_discount=1.0,
             description=f"{_doc}; 1000 steps; known cost and termination (CMBPO paper)",
-            kwargs={"AntCircle-v1": {"robot": "rllab"}, "AntCircle-v0": {"robot": "gymnasium"}}.get(_env_id, {}),
+            kwargs=_kwargs,
         )
     )
 

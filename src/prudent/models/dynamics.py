@@ -149,6 +149,14 @@ class EnsembleDynamics(nn.Module):
             mean = torch.cat([mean[..., : self.obs_dim] - obs.to(mean.dtype), mean[..., self.obs_dim :]], dim=-1)
         return mean, std
 
+    def matmul_dtype(self, setting: str) -> torch.dtype:
+        """The precision that `setting` (float32, bfloat16, auto) gives this model's matmuls on its
+        device; float32 with next-state targets, whose bfloat16 rounding of a whole state is larger
+        than a step's change (their configs refuse an explicit bfloat16)."""
+        if self.cfg.target == "next_state":
+            return torch.float32
+        return resolve_dtype(setting, self.elite_idx.device)
+
     def check_finite(self, when: str) -> None:
         """Raise `NonFiniteError` naming the members whose weights hold a NaN or inf."""
         bad = self.net.nonfinite_members()
@@ -255,7 +263,7 @@ class EnsembleDynamics(nn.Module):
         rows = train[self._member_rows(len(train))]  # (E, R)
         opt = torch.optim.Adam(self.net.parameters() if not self.probabilistic else self.parameters(), lr=self.cfg.lr)
         E, B = self.cfg.members, self.cfg.batch_size
-        low = self.cfg.target == "delta" and resolve_dtype(self.cfg.fit_dtype, device) == torch.bfloat16
+        low = self.matmul_dtype(self.cfg.fit_dtype) == torch.bfloat16
         best = torch.full((E,), float("inf"), device=device)
         best_state = copy.deepcopy(self.net.state_dict())
         stale, epoch, train_loss = 0, 0, float("nan")

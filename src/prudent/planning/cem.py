@@ -119,24 +119,25 @@ def _best_of(
     candidates: torch.Tensor,
     returns: torch.Tensor,
     costs: torch.Tensor,
+    idx: torch.Tensor,
     rule: EliteRule,
     threshold: float | None,
     kept: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """`pick_best` among this iteration's candidates (N, H, A) and the best one kept from the
-    iterations before (`kept`: (1, H, A), (1,), (1,)); returns the winner the same way. Without a
-    threshold the rule ranks both together (its first is the best score); with one, this
-    iteration's pick meets the kept one by `safest_best`, the kept one winning ties."""
-    if kept is None or threshold is None:
-        if kept is not None:
-            candidates = torch.cat([candidates, kept[0]])
-            returns, costs = torch.cat([returns, kept[1]]), torch.cat([costs, kept[2]])
-        i = _best_index(returns, costs, rule(returns, costs), threshold)
-        return candidates[i : i + 1], returns[i : i + 1], costs[i : i + 1]
-    i = _best_index(returns, costs, rule(returns, costs), threshold)
-    pair_returns, pair_costs = torch.cat([kept[1], returns[i : i + 1]]), torch.cat([kept[2], costs[i : i + 1]])
-    if safest_best(pair_returns, pair_costs, threshold) == 0:
-        return kept
+    """`pick_best` among this iteration's candidates (N, H, A), of elites `idx`, and the best one
+    kept from the iterations before (`kept`: (1, H, A), (1,), (1,)); returns the winner the same
+    way. Without a threshold the rule ranks both together (its first is the best score); with one,
+    this iteration's pick meets the kept one by `safest_best`, the kept one winning ties."""
+    if kept is not None and threshold is None:
+        candidates, returns, costs = (
+            torch.cat([new, old]) for new, old in zip((candidates, returns, costs), kept, strict=True)
+        )
+        idx = rule(returns, costs)
+    i = _best_index(returns, costs, idx, threshold)
+    if kept is not None and threshold is not None:
+        pair_returns, pair_costs = torch.cat([kept[1], returns[i : i + 1]]), torch.cat([kept[2], costs[i : i + 1]])
+        if safest_best(pair_returns, pair_costs, threshold) == 0:
+            return kept
     return candidates[i : i + 1], returns[i : i + 1], costs[i : i + 1]
 
 
@@ -215,7 +216,7 @@ def cem(
         idx = rule(returns, costs)
         last_elites = candidates[idx]  # the rules order their elites best first
         if output == "best_so_far":
-            kept_best = _best_of(candidates, returns, costs, rule, threshold, kept_best)
+            kept_best = _best_of(candidates, returns, costs, idx, rule, threshold, kept_best)
         kept = last_elites[: max(1, round(icem.keep_elites * len(idx)))] if icem.keep_elites else None
         mean = alpha * mean + (1 - alpha) * last_elites.mean(0)
         std = alpha * std + (1 - alpha) * last_elites.std(0, unbiased=False)
